@@ -4,7 +4,7 @@ Everything that predicts or designs uses this module: the PI design from a close
 spec, the margins and bandwidth report, the rate-noise prediction, and the oracle tests
 that hold the MuJoCo loop against it.
 
-Sampling semantics (the same as ``sim.kernel``; written once, here):
+Sampling semantics (the same as ``sim.core.kernel``; written once, here):
 
 * time is ``t_k = k T`` with ``T = 1/control_hz``;
 * at tick ``k`` the gyro sample is the true payload-frame rate at ``t_k - tau`` (``tau``,
@@ -563,11 +563,11 @@ def discrete_plant_ext(p: PlantExt, t: float, latency_s: float) -> control.State
     Inputs: ``v_k`` (8, held over ``[t_k, t_{k+1})``).  Outputs, all at tick ``k``:
 
     0. ``y``: the LOS rate at ``t_k`` (the true payload rate on the gyro axis; what
-       ``sim.kernel`` records as ``R_TRUE``);
+       ``sim.core.kernel`` records as ``R_TRUE``);
     1. ``y_del``: the same at ``t_k - latency`` (what the gyro senses);
     2. ``dtheta``: ``theta(t_k) - theta(t_{k-1})``, the LOS angle increment, the exact
        integral of the LOS rate over the tick (so ``theta`` sampled at the ticks, as
-       ``sim.metrics`` reads it from the payload quaternion, is the running sum);
+       ``sim.core.metrics`` reads it from the payload quaternion, is the running sum);
     3. ``rel``: the relative joint rate at ``t_k`` (for friction linearisation).
     """
     a, b, c, d, e = p.a, p.b, p.c, p.d, p.e

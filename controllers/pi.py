@@ -1,6 +1,6 @@
 """The PI rate controller of the seed's Fig. 1: its scenario section and its design.
 
-The law (per axis, at the control rate, see ``sim.kernel`` for the compiled form)::
+The law (per axis, at the control rate, see ``sim.core.kernel`` for the compiled form)::
 
     e_k  = comp K_VS (w_cmd,k - w_f,k)           comp = sec(elevation) on azimuth, 1 on elevation
     x_k  = x_{k-1} + ki T e_k                    backward-rectangle integrator
@@ -26,7 +26,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from controllers.linear_loop import AxisLoop, LoopReport, modal_step_shares
-from sim.config import Pos, StrictModel
+from models.base.schema import Pos, StrictModel
 
 __all__ = ["ClosedLoopSpec", "PIGains", "ControllerConfig", "DesignError", "design_pi", "check_design"]
 

@@ -4,7 +4,7 @@ The seed (§2) writes the output variance as ``integral |G(j w)|^2 phi(w) dw`` w
 continuous ``G`` and white noise.  Here every piece is the sampled one that the simulator
 runs (``controllers.linear_loop.loop_system``): the input spectra are those of the
 sequences the loop sees at its ticks, the transfer functions are the exact ZOH/latency
-closed loop at the ticks, and every metric of ``sim.metrics`` is a linear functional of
+closed loop at the ticks, and every metric of ``sim.core.metrics`` is a linear functional of
 the LOS angle whose expected square is ``integral S(f) W(f) df`` with the metric's own
 weighting ``W``.
 
@@ -91,7 +91,7 @@ SOURCES = (
     "linear_vibration",
     "friction",
 )
-#: Metrics predicted, in ``sim.metrics`` units; ``drift_rms_urad_per_s`` is the RMS over
+#: Metrics predicted, in ``sim.core.metrics`` units; ``drift_rms_urad_per_s`` is the RMS over
 #: seeds of ``drift_urad_per_s`` (whose mean is zero).
 METRICS = (
     "jitter_rms_urad",
@@ -365,7 +365,7 @@ def _calib_phasor(f: np.ndarray, n_c: int, fo: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MetricSetup:
-    """What the metrics of ``sim.metrics`` need: rates, windows and the run length."""
+    """What the metrics of ``sim.core.metrics`` need: rates, windows and the run length."""
 
     control_hz: float
     physics_hz: float
@@ -395,7 +395,7 @@ class MetricSetup:
 class AxisPrediction:
     """Prediction for one axis.
 
-    ``metrics``: the totals (``sim.metrics`` names and units, :data:`METRICS`).
+    ``metrics``: the totals (``sim.core.metrics`` names and units, :data:`METRICS`).
     ``budget``: per source, the *variance* contributions of the jitter, exposure jitter,
     random walk and rate error (µrad², µrad²/s, (deg/s)²); the totals are their sums.
     ``cum_f_hz``, ``cum_jitter_urad2``, ``cum_exposure_urad2``: cumulative weighted PSD of
@@ -438,7 +438,7 @@ def _inapplicable(cfg_denoiser_lti: bool, scn, loops: dict | None = None) -> lis
 
 
 def predict_built(built, *, grid: np.ndarray | None = None, with_friction: bool = True) -> Prediction:
-    """Predictions for a built scenario (``sim.runner.Built``)."""
+    """Predictions for a built scenario (``sim.core.runner.Built``)."""
     from filters.base import LTIDenoiser
 
     scn = built.scenario
@@ -643,12 +643,12 @@ def predict(
     grid: np.ndarray | None = None,
     with_friction: bool = True,
 ) -> Prediction:
-    """Predict every metric of ``sim.metrics`` (but the peak) for each axis.
+    """Predict every metric of ``sim.core.metrics`` (but the peak) for each axis.
 
     Parameters
     ----------
     loops
-        ``{axis: AxisLoop}`` (``sim.runner.Built.loops``), with an LTI denoiser or none.
+        ``{axis: AxisLoop}`` (``sim.core.runner.Built.loops``), with an LTI denoiser or none.
     couplings
         ``controllers.isolation.base_couplings``.
     gyro, dist

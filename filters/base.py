@@ -17,7 +17,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import control
 import numpy as np
 
-from sim.errors import DivergenceError
+from models.base.errors import check_finite
 
 __all__ = ["Denoiser", "LTIDenoiser", "check_finite"]
 
@@ -47,12 +47,6 @@ class Denoiser(Protocol):
         """Discrete transfer function from gyro to output (LTI), else None."""
 
 
-def check_finite(xs: np.ndarray) -> None:
-    """Raise :class:`DivergenceError` naming the first sample index that is not finite."""
-    bad = ~np.isfinite(xs)
-    if bad.any():
-        idx = int(np.argmax(bad.reshape(bad.shape[0], -1).any(axis=1)))
-        raise DivergenceError(idx, f"non-finite input at sample index {idx}")
 
 
 class LTIDenoiser:
@@ -77,7 +71,7 @@ class LTIDenoiser:
 
     # -- state-space access for the kernel ------------------------------------------
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C, D)`` as contiguous float64 arrays for ``sim.kernel.tick``."""
+        """``(A, B, C, D)`` as contiguous float64 arrays for ``sim.core.kernel.tick``."""
         return tuple(np.ascontiguousarray(m, dtype=float) for m in (self.A, self.B, self.C, self.D))
 
     @property

@@ -50,8 +50,8 @@ from pydantic import Field, field_validator
 
 from filters.base import LTIDenoiser, check_finite
 from models import noise
+from models.base.schema import Pos, StrictModel
 from models.gyro import ARNoise
-from sim.config import Pos, StrictModel
 
 __all__ = [
     "KalmanAR2Params",

@@ -15,7 +15,7 @@ Model, per axis, at the loop rate ``T`` (discrete, one tick = one sample)::
     x_k = Phi x_{k-1} + Gamma u_{k-1} + w_{k-1}     (plant, ZOH-exact, + disturbance)
     z_k = H x_k + v_k                                  (the gyro sample of tick k)
 
-``u_{k-1}`` is the amplifier output of the previous tick (``sim.kernel`` ``S_U``: volts
+``u_{k-1}`` is the amplifier output of the previous tick (``sim.core.kernel`` ``S_U``: volts
 with the voltage amplifier, N·m with the current amplifier), held over ``[t_{k-1}, t_k)``;
 it is the ``u`` that :meth:`step` receives.  The state ``x`` stacks, in this order:
 
@@ -92,8 +92,8 @@ from controllers.linear_loop import plant_ss
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import steady_state_gain
 from models import noise as noise_mod
+from models.base.schema import NonNeg, Pos, StrictModel
 from models.gimbal import AxisPlant, MotorParams
-from sim.config import NonNeg, Pos, StrictModel
 
 __all__ = [
     "ColoredPlantParams",
@@ -218,7 +218,7 @@ class KalmanColoredParams(StrictModel):
     )
     gyro_lp: list[float] | None = Field(
         None,
-        description="The gyro bandwidth biquad at the loop rate (b0, b1, b2, a1, a2), as sim.kernel applies it.",
+        description="The gyro bandwidth biquad at the loop rate (b0, b1, b2, a1, a2), as sim.core.kernel applies it.",
         min_length=5,
         max_length=5,
     )
@@ -331,7 +331,7 @@ def build_model(params: KalmanColoredParams, sample_hz: float, axis: int = 0) ->
         n += 1
     phi_p, gam_p, q_p = _van_loan(a, b, gq, t)
     np_ = n
-    # gyro biquad (DF2T, as sim.kernel): y = b0 w + l1; l1' = b1 w - a1 y + l2; l2' = b2 w - a2 y
+    # gyro biquad (DF2T, as sim.core.kernel): y = b0 w + l1; l1' = b1 w - a1 y + l2; l2' = b2 w - a2 y
     lp_rows = None
     if params.gyro_lp is not None:
         b0, b1, b2, a1, a2 = params.gyro_lp
@@ -559,7 +559,7 @@ class PlantContext:
 
     @classmethod
     def from_built(cls, built: Any) -> PlantContext:
-        """From a ``sim.runner.Built`` (its loops carry plant, motor and amplifier)."""
+        """From a ``sim.core.runner.Built`` (its loops carry plant, motor and amplifier)."""
         return cls(
             plants={a: built.loops[a].plant for a in built.loops},
             motors={a: built.loops[a].motor for a in built.loops},

@@ -19,7 +19,7 @@ import scipy.signal
 from pydantic import Field
 
 from filters.base import LTIDenoiser
-from sim.config import Pos, StrictModel
+from models.base.schema import Pos, StrictModel
 
 __all__ = ["NotchParams", "NotchDenoiser"]
 

@@ -13,7 +13,7 @@ from filters.notch import NotchDenoiser
 from filters.simple import LowpassDenoiser, NoneDenoiser
 from filters.wavelet import WaveletDenoiser
 from filters.wavelet_causal import CausalWaveletDenoiser
-from sim.config import StrictModel
+from models.base.schema import StrictModel
 
 __all__ = ["DenoiserConfig", "REGISTRY", "register", "make_denoiser", "known"]
 

@@ -55,7 +55,7 @@ import pywt
 from pydantic import Field
 
 from filters.base import check_finite
-from sim.config import Pos, StrictModel
+from models.base.schema import Pos, StrictModel
 
 __all__ = [
     "WaveletParams",
@@ -201,7 +201,7 @@ def wavelet_denoise(
 
     Raises
     ------
-    sim.errors.DivergenceError
+    models.base.errors.DivergenceError
         On a non-finite sample, naming the first bad index.
     """
     x = np.asarray(x, dtype=float)

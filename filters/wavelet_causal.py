@@ -85,7 +85,7 @@ import pywt
 from pydantic import Field, model_validator
 
 from filters.base import check_finite
-from sim.config import NonNeg, Pos, StrictModel
+from models.base.schema import NonNeg, Pos, StrictModel
 
 __all__ = [
     "CausalWaveletParams",

@@ -76,9 +76,9 @@ from numpy.typing import ArrayLike
 from pydantic import Field, field_validator
 from scipy.fft import next_fast_len
 
+from models.base.errors import ScenarioError
+from models.base.schema import NonNeg, Pos, StrictModel
 from models.rng import stream
-from sim.config import NonNeg, Pos, StrictModel
-from sim.errors import ScenarioError
 
 __all__ = [
     "AngAxis",

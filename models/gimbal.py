@@ -31,7 +31,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from sim.config import NonNeg, Pos, StrictModel
+from models.base.schema import NonNeg, Pos, StrictModel
 
 __all__ = [
     "AxisFriction",

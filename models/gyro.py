@@ -36,9 +36,9 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from scipy import signal
 
 from models import noise
+from models.base.errors import ScenarioError
+from models.base.schema import NonNeg, Pos, StrictModel
 from models.rng import stream
-from sim.config import NonNeg, Pos, StrictModel
-from sim.errors import ScenarioError
 
 __all__ = [
     "AXES",

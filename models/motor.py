@@ -23,8 +23,8 @@ from typing import Any
 import yaml
 from pydantic import Field, ValidationError
 
-from sim.config import NonNeg, Pos, StrictModel
-from sim.errors import ScenarioError
+from models.base.errors import ScenarioError
+from models.base.schema import NonNeg, Pos, StrictModel
 
 __all__ = ["MotorConfig", "REQUIRED_FIELDS", "resolve_motor", "list_motor_presets"]
 

@@ -15,7 +15,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from sim.errors import ScenarioError
+from models.base.errors import ScenarioError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="losim: closed-loop LOS stabilization simulator")
 
@@ -45,8 +45,8 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 @app.command()
 def validate(scenario: Path, set_: SetOpt = None) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
 
     try:
         scn = load_scenario(scenario, set_ or [])
@@ -75,7 +75,7 @@ def run(
     seeds: Annotated[int, typer.Option("--seeds", min=1, help="Number of seeds (runs) in the batch.")] = 1,
 ) -> None:
     """Run SCENARIO: print its table, write DIR/metrics.json and DIR/recording.rrd."""
-    from sim.report import run_and_write
+    from sim.output.run_report import run_and_write
 
     try:
         code = run_and_write(scenario, set_ or [], out, seeds)
@@ -92,7 +92,7 @@ def view(
     grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.")] = 9876,
 ) -> None:
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
-    from sim import viewer
+    from sim.output import viewer
 
     if not path.is_file():
         _fail(f"{path}: no such recording")
@@ -115,14 +115,14 @@ def bench(
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
-    from sim.bench import run_batch_bench, run_bench
+    from sim.tools.bench import run_batch_bench, run_bench
 
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
             run_batch_bench(batch_scenario, batch_duration_s, [d for d in batch_denoisers.split(",") if d], batch_runs)
         if denoiser_costs:
-            from sim.bench import denoiser_costs as costs
+            from sim.tools.bench import denoiser_costs as costs
 
             costs(
                 batch_scenario,
@@ -156,7 +156,7 @@ def compare(
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).")] = None,
 ) -> None:
     """Compare denoisers in the loop on the same seeds: LOS error with CIs, paired differences."""
-    from sim.compare_report import compare_main
+    from sim.output.compare_report import compare_main
 
     try:
         code = compare_main(scenario, [d for d in denoisers.split(",") if d], seeds, set_ or [], out)
@@ -176,8 +176,8 @@ def sweep(
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
     from rich.console import Console
 
-    from sim.sweep import load_sweep, run_sweep
-    from sim.sweep_report import best_heatmap, summary_table
+    from sim.output.sweep_report import best_heatmap, summary_table
+    from sim.studies.sweep import load_sweep, run_sweep
 
     if executor not in ("local", "ray"):
         _fail(f"--executor: '{executor}' is not one of local, ray")
@@ -204,7 +204,7 @@ def fit_gyro(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/fit-gyro"),
 ) -> None:
     """Characterise a gyro from a static record: PSD, Allan/IEEE 952 terms, AR(p); write presets."""
-    from sim.fitgyro import fit_gyro_main
+    from sim.tools.fitgyro import fit_gyro_main
 
     try:
         code = fit_gyro_main(file, column, sample_hz, units, out)
@@ -227,7 +227,7 @@ def denoise(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
-    from sim.denoise import denoise_main
+    from sim.tools.denoise import denoise_main
 
     try:
         code = denoise_main(files or [], column, sample_hz, units, [d for d in denoisers.split(",") if d], out)
@@ -243,8 +243,8 @@ def analyze(
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).")] = None,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
-    from sim.analyze import analyze_main
-    from sim.scenario import load_scenario
+    from sim.core.scenario import load_scenario
+    from sim.studies.analyze import analyze_main
 
     try:
         dest = out or Path("out") / f"{load_scenario(scenario, set_ or []).name}-analyze"

@@ -10,10 +10,10 @@ import control
 import numpy as np
 
 from controllers.linear_loop import freq_resp
-from sim import kernel
-from sim.runner import build, simulate
-from sim.scenario import load_scenario
-from sim.trace import AXES
+from sim.core import kernel
+from sim.core.runner import build, simulate
+from sim.core.scenario import load_scenario
+from sim.core.trace import AXES
 
 QUIET = [  # noise, base motion and nonlinearities off
     "gyro.noise=null",

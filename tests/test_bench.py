@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from sim.bench import measure_single
+from sim.tools.bench import measure_single
 
 
 def test_bench_reports_ratio() -> None:

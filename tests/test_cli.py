@@ -2,7 +2,7 @@
 
 Bad input (``losim run`` and ``losim validate``): exit code 2, ONE line on stderr naming the
 file, the dotted key (where there is one) and what is allowed, no traceback, and no output
-folder (nor the hidden temporary folder of ``sim.results.atomic_dir``) left behind.  A loop
+folder (nor the hidden temporary folder of ``sim.core.results.atomic_dir``) left behind.  A loop
 that diverges: exit code 1 and ``metrics.json`` with ``status: diverged``, its time and
 reason.  ``--set`` overrides reach the resolved parameters written to ``metrics.json``.
 
@@ -191,7 +191,7 @@ def home(tmp_path_factory) -> Path:
 #: that executes the losim script, prints the exit codes as JSON.
 _SERVER = r"""
 import json, os, runpy, sys, traceback
-import sim.cli, sim.report, sim.results, sim.runner, sim.scenario  # the expensive imports
+import sim.cli, sim.output.run_report, sim.core.results, sim.core.runner, sim.core.scenario  # the expensive imports
 script, jobs = sys.argv[1], json.load(sys.stdin)
 codes = []
 for job in jobs:

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.compare import run_compare, write_outputs
-from sim.recording import entity_prefix, read_recording_summary
-from sim.trace import AXES
+from sim.core.trace import AXES
+from sim.output.recording import entity_prefix, read_recording_summary
+from sim.studies.compare import run_compare, write_outputs
 
 P = Path("scenarios/compare_paper.yaml")
 

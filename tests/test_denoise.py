@@ -1,4 +1,4 @@
-"""Tests of the offline study (sim/denoise.py): the AR(2)+floor fit, the optical reference, the
+"""Tests of the offline study (sim/tools/denoise.py): the AR(2)+floor fit, the optical reference, the
 spec parser, the seed's Table 1 in shape and its 0.5 Hz test, and ``denoise_main`` end to end
 on small fixtures written here."""
 
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from models.base.errors import ScenarioError
 from models.gyro import GyroConfig, gyro_error, resolve_gyro
 from models.noise import ar_roots, ar_stationary_cov
-from sim import denoise
-from sim.errors import ScenarioError
+from sim.tools import denoise
 
 SEED = resolve_gyro(GyroConfig(preset="seed_gyro"))
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bench import _same_gains
-from sim.runner import build, simulate
-from sim.scenario import load_scenario
+from sim.core.runner import build, simulate
+from sim.core.scenario import load_scenario
+from sim.tools.bench import _same_gains
 
 QS = Path("scenarios/quickstart.yaml")
 SHORT = ["duration_s=2.5", "output.recording=false"]

@@ -10,6 +10,7 @@ import pytest
 from pydantic import ValidationError
 from scipy import integrate, signal
 
+from models.base.errors import ScenarioError
 from models.disturbance import (
     STANDARD_GRAVITY,
     AccelPSD,
@@ -19,7 +20,6 @@ from models.disturbance import (
     psd_integral,
     rate_psd_at,
 )
-from sim.errors import ScenarioError
 
 DATA = Path(__file__).parent / "data"
 FS = 1000.0

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mujoco import batch as mjbatch
 
-import sim.runner as runner
-from sim.runner import build, simulate
-from sim.scenario import load_scenario
+import sim.core.runner as runner
+from sim.core.runner import build, simulate
+from sim.core.scenario import load_scenario
 
 QS = "scenarios/quickstart.yaml"
 _REAL_BATCH = mjbatch.Batch

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from sim import docgen
+from sim.tools import docgen
 
 
 def test_reference_is_up_to_date() -> None:
     committed = docgen.DEFAULT_OUT.read_text() if docgen.DEFAULT_OUT.is_file() else ""
     assert committed == docgen.generate(), (
-        f"{docgen.DEFAULT_OUT} is stale: regenerate it with `.venv/bin/python -m sim.docgen`"
+        f"{docgen.DEFAULT_OUT} is stale: regenerate it with `.venv/bin/python -m sim.tools.docgen`"
     )
 
 

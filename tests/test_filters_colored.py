@@ -183,7 +183,7 @@ def test_a_wrong_model_fails_the_consistency_check() -> None:
 
 def test_the_colored_filter_beats_kalman_ar2_below_5_hz_on_the_modelled_plant() -> None:
     """docs/denoisers.md: rate-estimate error below 5 Hz, disturbance 1e-4 N·m/rtHz, no drive."""
-    from sim.denoise import low_band
+    from sim.tools.denoise import low_band
 
     fs = 250.0
     kc = KalmanColoredDenoiser(colored(), fs, 1)
@@ -306,8 +306,8 @@ def test_minimal_ss_removes_cancelled_modes() -> None:
 
 
 def _built(sets: list[str]):
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
 
     path = "scenarios/paper_rate_noise.yaml"
     return build(load_scenario(path, sets), path)
@@ -331,8 +331,8 @@ def test_params_from_plant_takes_the_loop_and_the_gyro() -> None:
 
 def test_params_from_plant_for_an_ieee_gyro() -> None:
     """ADIS16405 in the quickstart loop: R from ND through the 330 Hz low-pass and the LSB, GM for B."""
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
 
     path = "scenarios/quickstart.yaml"
     built = build(load_scenario(path, ["duration_s=3"]), path)
@@ -346,8 +346,8 @@ def test_params_from_plant_for_an_ieee_gyro() -> None:
 
 def test_it_runs_in_the_mujoco_loop_with_the_drive() -> None:
     """No disturbance in the seed's loop: the model is exact, the PI sees the estimate, the rate error falls."""
-    from sim.results import run_metrics
-    from sim.runner import simulate
+    from sim.core.results import run_metrics
+    from sim.core.runner import simulate
 
     built = _built(["gyro={preset: seed_gyro_1khz}", "duration_s=3", "output.recording=false"])
     p = params_from_plant(built.gyro, 1000.0, PlantContext.from_built(built), disturbance_torque_nm_rthz=1e-4)

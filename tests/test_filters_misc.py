@@ -1,5 +1,5 @@
 """Tests every registered denoiser alike: bad input, DC gain, causality, the loop; plus the
-notch, the registry entries, ``frequency_response`` and the AR fit (filters/ar_fit.py)."""
+notch, the registry entries, ``frequency_response`` and the AR fit (models/characterisation/ar_fit.py)."""
 
 from __future__ import annotations
 
@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 import scipy.signal
 
-import sim.runner as runner
-from filters.ar_fit import fit_ar, select_order
+import sim.core.runner as runner
 from filters.base import LTIDenoiser
 from filters.notch import NotchDenoiser, NotchParams
 from filters.registry import REGISTRY, DenoiserConfig, DenoiserSpecError, make_denoiser
 from filters.wavelet_causal import frequency_response
-from sim import kernel
-from sim.errors import DivergenceError
-from sim.runner import build, simulate
-from sim.scenario import load_scenario
+from models.base.errors import DivergenceError
+from models.characterisation.ar_fit import fit_ar, select_order
+from sim.core import kernel
+from sim.core.runner import build, simulate
+from sim.core.scenario import load_scenario
 
 FS = 1000.0
 #: Parameters for every registered denoiser (those without defaults need some).

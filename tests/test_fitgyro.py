@@ -1,4 +1,4 @@
-"""Tests of the gyro characterisation (sim/fitgyro.py, models/allan_fit.py, models/ar_model.py).
+"""Tests of the gyro characterisation (sim/tools/fitgyro.py, models/characterisation/).
 
 Oracles: records simulated by the gyro model itself (models.gyro.gyro_error) with known
 IEEE Std 952 terms; the closed-form Allan relations of the GUIDE, section 5; the ADIS16405
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import yaml
 
-from models import allan_fit
+from models.base.errors import ScenarioError
+from models.characterisation import allan_fit
 from models.gyro import GyroConfig, gyro_error, list_presets, resolve_gyro
-from sim import fitgyro
-from sim.errors import ScenarioError
+from sim.tools import fitgyro
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "gyro"
 FS = 100.0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.report import run_scenario
+from sim.output.run_report import run_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = json.loads((ROOT / "tests/data/golden/metrics.json").read_text())

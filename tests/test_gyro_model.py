@@ -11,6 +11,7 @@ from pydantic import ValidationError
 from scipy import linalg, signal
 
 from models import gyro
+from models.base.errors import ScenarioError
 from models.gyro import (
     ARNoise,
     GyroConfig,
@@ -21,7 +22,6 @@ from models.gyro import (
     list_presets,
     resolve_gyro,
 )
-from sim.errors import ScenarioError
 
 DEG = math.pi / 180.0
 

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.compare import pinned_gains
-from sim.identify import identify_denoiser
-from sim.runner import build
-from sim.scenario import load_scenario
-from sim.trace import AXES
+from sim.core.runner import build
+from sim.core.scenario import load_scenario
+from sim.core.trace import AXES
+from sim.studies.compare import pinned_gains
+from sim.studies.identify import identify_denoiser
 
 P = "scenarios/compare_paper.yaml"
 

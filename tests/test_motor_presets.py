@@ -9,8 +9,8 @@ import yaml
 from pydantic import ValidationError
 
 import models.motor as motor
+from models.base.errors import ScenarioError
 from models.motor import REQUIRED_FIELDS, MotorConfig, list_motor_presets, resolve_motor
-from sim.errors import ScenarioError
 
 KEY = "gimbal.azimuth.motor"
 PRESETS = list_motor_presets()

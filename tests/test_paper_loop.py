@@ -13,12 +13,12 @@ import pytest
 
 from controllers.pi import inductance_for_cancellation
 from controllers.seed_theory import bandlimited_ratio, eq11_bandwidth, held_ratio
-from sim import kernel
-from sim.results import predictions
-from sim.runner import build, simulate
-from sim.scenario import load_scenario
-from sim.stats import block_values, mean_ci
-from sim.trace import AXES
+from sim.core import kernel
+from sim.core.results import predictions
+from sim.core.runner import build, simulate
+from sim.core.scenario import load_scenario
+from sim.core.trace import AXES
+from sim.studies.stats import block_values, mean_ci
 
 PATH = "scenarios/paper_rate_noise.yaml"
 

@@ -10,9 +10,9 @@ import pytest
 
 from models.disturbance import base_motion
 from models.gimbal import mass_matrix_diag
-from sim import kernel
-from sim.runner import SENSOR_OFFSETS, build, simulate
-from sim.scenario import load_scenario
+from sim.core import kernel
+from sim.core.runner import SENSOR_OFFSETS, build, simulate
+from sim.core.scenario import load_scenario
 
 VV = "scenarios/vehicle_vibration.yaml"
 

@@ -29,9 +29,9 @@ from controllers.predict import (
     random_walk_weight,
 )
 from models.gyro import GyroConfig, gyro_error, resolve_gyro
-from sim.analyze import bandwidth_from_response, margins_from_response, prediction_flags
-from sim.runner import build
-from sim.scenario import load_scenario
+from sim.core.runner import build
+from sim.core.scenario import load_scenario
+from sim.studies.analyze import bandwidth_from_response, margins_from_response, prediction_flags
 
 GYROS = {
     "white_physics": ({"noise": {"model": "ieee", "noise_density_dps_rthz": 0.02}}, 4000, 1000),

@@ -1,4 +1,4 @@
-"""Tests of sim.recording: write a synthetic RunTrace to .rrd and read it back."""
+"""Tests of sim.output.recording: write a synthetic RunTrace to .rrd and read it back."""
 
 from __future__ import annotations
 
@@ -11,15 +11,15 @@ import pytest
 from rerun.blueprint.components import ContainerKind
 from rerun.chunk import RrdReader
 
-import sim.recording as recording
-from sim.recording import (
+import sim.output.recording as recording
+from sim.core.trace import AXES, RunTrace
+from sim.output.recording import (
     TIMELINE,
     entity_paths,
     entity_prefix,
     read_recording_summary,
     write_recording,
 )
-from sim.trace import AXES, RunTrace
 
 HZ = 1000.0
 N = 5000  # 5 s at 1 kHz

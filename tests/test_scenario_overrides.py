@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from sim.errors import ScenarioError
-from sim.scenario import load_scenario
+from models.base.errors import ScenarioError
+from sim.core.scenario import load_scenario
 
 QS = "scenarios/quickstart.yaml"
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim.sweep import load_sweep, points, read_store
+from sim.studies.sweep import load_sweep, points, read_store
 
 ROOT = Path(__file__).resolve().parents[1]
 LOSIM = str(Path(sys.executable).with_name("losim"))

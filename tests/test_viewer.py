@@ -1,4 +1,4 @@
-"""Tests of sim.viewer: the rerun binary, the loopback web server and its shutdown."""
+"""Tests of sim.output.viewer: the rerun binary, the loopback web server and its shutdown."""
 
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.recording import write_recording
-from sim.trace import RunTrace
-from sim.viewer import child_env, rerun_binary, start_web_server, stop, view, web_url
+from sim.core.trace import RunTrace
+from sim.output.recording import write_recording
+from sim.output.viewer import child_env, rerun_binary, start_web_server, stop, view, web_url
 
 REPO = Path(__file__).resolve().parents[1]
 STARTUP_TIMEOUT_S = 60.0
@@ -221,7 +221,7 @@ def test_view_web_stops_on_sigterm(rrd: Path, tmp_path: Path) -> None:
     servers: list[int] = []
     log = tmp_path / "view.log"
     code = (
-        "import sys; from pathlib import Path; from sim.viewer import view; "
+        "import sys; from pathlib import Path; from sim.output.viewer import view; "
         f"sys.exit(view(Path({str(rrd)!r}), web=True, web_port={web_port}, "
         f"grpc_port={grpc_port}))"
     )

@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from filters.base import LTIDenoiser
-from sim.errors import ScenarioError
-from sim.results import run_metrics, write_json
-from sim.runner import Built, SimResult, build, simulate
-from sim.scenario import Scenario, load_scenario
-from sim.stats import mean_ci
-from sim.trace import AXES
+from models.base.errors import ScenarioError
+from sim.core.results import run_metrics, write_json
+from sim.core.runner import Built, SimResult, build, simulate
+from sim.core.scenario import Scenario, load_scenario
+from sim.core.trace import AXES
+from sim.studies.stats import mean_ci
 
 __all__ = ["CompareResult", "run_compare", "METRICS", "pinned_gains"]
 
@@ -82,12 +82,12 @@ def _parse_denoiser(spec: str) -> tuple[str, list[str]]:
 def _loop_figures(run: Built, seeds: list[int]) -> dict[str, dict]:
     """Phase margin, gain margin, bandwidth and crossover per axis: from the linear model
     with the denoiser's transfer function (LTI denoisers), or with its describing function
-    identified by sine sweeps in the simulator (``sim.identify``, non-LTI ones)."""
+    identified by sine sweeps in the simulator (``sim.studies.identify``, non-LTI ones)."""
     out = {}
     den = run.new_denoiser()
     ident = None
     if not isinstance(den, LTIDenoiser):
-        from sim.identify import identify_denoiser
+        from sim.studies.identify import identify_denoiser
 
         ident = identify_denoiser(run, seeds[:2])
     for axis in AXES:
@@ -164,7 +164,7 @@ def summarise(cr: CompareResult) -> dict:
                 }
                 pred = run.metrics[0]["axes"][axis].get("predicted", {}).get(met) if run.metrics else None
                 if pred is not None:
-                    from sim.analyze import prediction_flags
+                    from sim.studies.analyze import prediction_flags
 
                     pf = prediction_flags(v, float(pred))
                     ax[met]["predicted"] = pf["predicted"]
@@ -185,7 +185,7 @@ def summarise(cr: CompareResult) -> dict:
 
 def write_outputs(cr: CompareResult, out: Path) -> None:
     """compare.csv, summary.json, PNGs and the side-by-side rerun recording into ``out``."""
-    from sim.compare_plots import plot_boxes, plot_psd
+    from sim.output.plots import plot_boxes, plot_psd
 
     rows = []
     for den, run in cr.runs.items():
@@ -205,7 +205,7 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
     plot_psd(cr, out / "los_psd.png")
     plot_boxes(cr, out / "jitter_box.png")
     if cr.scenario.output.recording:
-        from sim.recording import write_recording
+        from sim.output.recording import write_recording
 
         i = min(cr.scenario.output.record_seed_index, len(cr.seeds) - 1)
         traces = {den: run.result.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}

@@ -15,7 +15,7 @@
   deviation with its 95 % intervals and the fitted slopes).
 
 ``name`` is ``<file stem>_<column>``.  Conventions: GUIDE section 5 and
-:mod:`models.allan_fit`.  What the file's layout means:
+:mod:`models.characterisation.allan_fit`.  What the file's layout means:
 
 * comment lines start with ``#`` and are kept as provenance; the first other line names
   the columns;
@@ -43,12 +43,12 @@ import numpy as np
 import yaml
 from scipy import signal
 
-from models import allan_fit
-from models.allan_fit import AllanFit
-from models.ar_model import ARDescription, fit_ar_description
+from models.base.errors import ScenarioError
+from models.characterisation import allan_fit
+from models.characterisation.allan_fit import AllanFit
+from models.characterisation.ar_model import ARDescription, fit_ar_description
 from models.gyro import GyroConfig, apply_output, gyro_error, gyro_signal
 from models.noise import ar_stationary_cov, derived_arw_deg_rth
-from sim.errors import ScenarioError
 
 __all__ = [
     "MIN_SAMPLES",

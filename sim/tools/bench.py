@@ -1,7 +1,7 @@
 """``losim bench``: the loop's cost against a bare ``mj_step`` loop of the same model.
 
 Both are timed in one process, one after the other, best of ``repeats``; the closed loop is
-the whole :func:`sim.runner.simulate` call (noise generation, base motion, the per-tick
+the whole :func:`sim.core.runner.simulate` call (noise generation, base motion, the per-tick
 kernel, the batch stepping; recording off), the bare loop is
 ``for _ in range(n): mujoco.mj_step(m, d)`` over the same model and number of steps.
 """
@@ -29,17 +29,17 @@ def _same_gains(scenario: Path, base: list[str]) -> list[str]:
     """Overrides that pin the PI gains designed for the scenario as it is, so that a run
     with another denoiser times the same loop plus the filter (the filter's lag may make
     the closed-loop spec itself infeasible)."""
-    from sim.compare import pinned_gains
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
+    from sim.studies.compare import pinned_gains
 
     return pinned_gains(build(load_scenario(scenario, base), scenario))
 
 
 def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: int) -> dict:
     """Wall times of one run of ``scenario`` with ``denoiser`` and of the bare loop."""
-    from sim.runner import build, simulate
-    from sim.scenario import load_scenario
+    from sim.core.runner import build, simulate
+    from sim.core.scenario import load_scenario
 
     base = [f"duration_s={duration_s}", "output.recording=false"]
     scn = load_scenario(scenario, base + _same_gains(scenario, base) + [f"denoiser.name={denoiser}"])
@@ -83,9 +83,9 @@ def measure_batch(
 ) -> dict:
     """Throughput of an ``n_runs``-seed batch (gimbal-steps per second) against a bare
     single ``mj_step`` loop of the same model, measured in the same call."""
-    from sim.compare import _parse_denoiser
-    from sim.runner import build, simulate
-    from sim.scenario import load_scenario
+    from sim.core.runner import build, simulate
+    from sim.core.scenario import load_scenario
+    from sim.studies.compare import _parse_denoiser
 
     base = [f"duration_s={duration_s}", "output.recording=false"]
     name, psets = _parse_denoiser(denoiser)
@@ -139,10 +139,10 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
     import numpy as np
 
     from filters.base import LTIDenoiser
-    from sim import kernel
-    from sim.compare import _parse_denoiser
-    from sim.runner import SENSOR_OFFSETS, _params, build
-    from sim.scenario import load_scenario
+    from sim.core import kernel
+    from sim.core.runner import SENSOR_OFFSETS, _params, build
+    from sim.core.scenario import load_scenario
+    from sim.studies.compare import _parse_denoiser
 
     def kernel_time(built, den, n):
         m = built.model

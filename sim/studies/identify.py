@@ -20,10 +20,10 @@ from dataclasses import replace
 import numpy as np
 
 from controllers.linear_loop import freq_resp
-from sim import kernel
-from sim.runner import Built, build, simulate
-from sim.scenario import load_scenario
-from sim.trace import AXES
+from sim.core import kernel
+from sim.core.runner import Built, build, simulate
+from sim.core.scenario import load_scenario
+from sim.core.trace import AXES
 
 __all__ = ["identify_denoiser", "margins_from_loop", "SWEEP_HZ"]
 
@@ -83,7 +83,7 @@ def identify_denoiser(
     sets = [f"command.sines=[{sines}]", "command.steps=[]", f"duration_s={duration_s}", "output.recording=false"]
     # re-load the scenario as built (gains pinned by the caller) with the multisine added
     base = scn.model_dump(mode="json", exclude_unset=True)
-    from sim.scenario import apply_overrides, validate
+    from sim.core.scenario import apply_overrides, validate
 
     data = apply_overrides(base, sets, path)
     s2 = validate(data, path)

@@ -9,9 +9,9 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from sim.errors import ScenarioError
-from sim.results import atomic_dir, run_metrics, write_json
-from sim.trace import AXES
+from models.base.errors import ScenarioError
+from sim.core.results import atomic_dir, run_metrics, write_json
+from sim.core.trace import AXES
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
 
@@ -29,8 +29,8 @@ _COLS = (
 
 def run_scenario(path: Path, sets: list[str], n_seeds: int = 1, full_record: bool = True):
     """Load, build and simulate; return ``(built, result, metrics list)``."""
-    from sim.runner import build, simulate
-    from sim.scenario import load_scenario
+    from sim.core.runner import build, simulate
+    from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
     built = build(scn, path)
@@ -102,7 +102,7 @@ def _check_out(out: Path) -> None:
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
-    from sim.recording import write_recording
+    from sim.output.recording import write_recording
 
     if out is not None:
         _check_out(Path(out))  # before the simulation, not after it

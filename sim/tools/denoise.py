@@ -25,7 +25,7 @@ Records and conventions:
 
 * every record is demeaned before denoising (the seed's raw mean is 5.6e-13: its record was
   demeaned); a BROAD record by the mean of its rest phases (a start-up calibration);
-* a file is read by :func:`sim.fitgyro.read_record` (same checks, same errors; a time column
+* a file is read by :func:`sim.tools.fitgyro.read_record` (same checks, same errors; a time column
   only checks ``sample_hz`` within 5 %: the MPU6050 log's host timestamps arrive in bursts,
   and the record is taken as uniformly sampled at ``sample_hz``);
 * ``kalman-ar2`` and ``kalman-colored`` need a noise model: the preset's for the synthetic
@@ -67,9 +67,9 @@ from filters.kalman_colored import (
 )
 from filters.registry import REGISTRY
 from filters.wavelet_causal import frequency_response
+from models.base.errors import ScenarioError
 from models.gyro import ARNoise, GyroConfig, gyro_error, resolve_gyro
-from sim.errors import ScenarioError
-from sim.fitgyro import REST_COLUMN, read_record
+from sim.tools.fitgyro import REST_COLUMN, read_record
 
 __all__ = [
     "DEFAULT_DENOISERS",
@@ -105,7 +105,7 @@ MOTION_STD_DPS = 1.0
 MOTION_S = 120.0
 NOMINAL_DISTURBANCE_NM_RTHZ = 1e-4
 SWEEP_DISTURBANCE = (1e-5, 1e-4, 1e-3, 1e-2)
-PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_rate_noise.yaml"
+PAPER_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "paper_rate_noise.yaml"
 U0 = "kalman-colored, u=0"
 
 
@@ -144,8 +144,8 @@ def parse_denoisers(specs: list[str]) -> list[DenoiserSpec]:
 
 def nominal_plant() -> ColoredPlantParams:
     """The seed loop's elevation axis (``scenarios/paper_rate_noise.yaml``), voltage amplifier."""
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
 
     built = build(load_scenario(PAPER_SCENARIO, []), PAPER_SCENARIO)
     lp = built.loops["elevation"]
@@ -692,7 +692,7 @@ def _tables(res: StudyResult) -> list[Any]:
 
 def write_outputs(res: StudyResult, out: Path) -> list[Path]:
     """CSV tables, ``denoise.json`` and the PNGs into ``out``; returns the paths."""
-    from sim.results import write_json
+    from sim.core.results import write_json
 
     paths = []
     for name in ("table1", "dynamic", "error", "response", "colored_vs_ar2"):
@@ -716,11 +716,11 @@ def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, d
     ------
     ScenarioError
         Unknown denoiser or bad parameter (``--denoisers``); a file, column, rate or unit that
-        :func:`sim.fitgyro.read_record` refuses; ``out`` naming a file (``--out``).
+        :func:`sim.tools.fitgyro.read_record` refuses; ``out`` naming a file (``--out``).
     """
     from rich.console import Console
 
-    from sim.results import atomic_dir
+    from sim.core.results import atomic_dir
 
     out = Path(out)
     if out.exists() and not out.is_dir():

@@ -21,7 +21,7 @@ from typing import Literal
 
 import numpy as np
 
-from filters.base import check_finite
+from models.base.errors import check_finite
 
 __all__ = ["ARFit", "OrderSelection", "fit_ar", "select_order"]
 
@@ -135,7 +135,7 @@ def fit_ar(x: np.ndarray, order: int = 2, *, demean: bool = True) -> ARFit:
 
     Raises
     ------
-    sim.errors.DivergenceError
+    models.base.errors.DivergenceError
         On a non-finite sample (naming its index).
     """
     xc, mean = _prepare(x, demean)

@@ -13,8 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-AXES: tuple[str, str] = ("azimuth", "elevation")
-BASE_AXES: tuple[str, str, str] = ("x", "y", "z")
+from models.base.axes import AXES, BASE_AXES
 
 __all__ = ["AXES", "BASE_AXES", "RunTrace"]
 

@@ -1,6 +1,6 @@
 """Build a scenario into a MuJoCo batch and run the closed loop (one code path for 1..N runs).
 
-Order within a control tick (GUIDE §1, written once; ``sim.kernel`` implements it):
+Order within a control tick (GUIDE §1, written once; ``sim.core.kernel`` implements it):
 sample gyro -> denoise -> control law -> hold voltage -> advance physics.  The physics is a
 persistent ``mujoco.batch.Batch`` stepped ``n_sub`` substeps per tick with
 ``stage=mjSTAGE_VEL``, so the sensor data read at tick ``k`` are current at ``t_k``
@@ -23,14 +23,14 @@ from controllers.pi import DesignError, check_design, design_pi
 from filters.base import Denoiser, LTIDenoiser
 from filters.kalman_colored import PlantContext, feedback_path
 from filters.registry import DenoiserSpecError, make_denoiser
+from models.base.errors import ScenarioError
 from models.disturbance import base_motion
 from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT, MotorParams, axis_plants, build_mjcf
 from models.gyro import GyroConfig, GyroSignal, gyro_error, gyro_signal, resolve_gyro
 from models.motor import resolve_motor
-from sim import kernel
-from sim.errors import ScenarioError
-from sim.scenario import Scenario
-from sim.trace import AXES, RunTrace
+from sim.core import kernel
+from sim.core.scenario import Scenario
+from sim.core.trace import AXES, RunTrace
 
 __all__ = ["Built", "SimResult", "build", "simulate", "command_array", "SENSOR_OFFSETS"]
 
@@ -194,7 +194,7 @@ def command_array(scn: Scenario) -> np.ndarray:
 class SimResult:
     """Raw arrays of a batch run (SI), before metrics.
 
-    ``rec`` is ``(n_ticks, runs, n_rec)`` with the ``sim.kernel`` column layout; ``status``
+    ``rec`` is ``(n_ticks, runs, n_rec)`` with the ``sim.core.kernel`` column layout; ``status``
     is -1 for a run that finished, else the tick at which it diverged, with ``reasons``.
     """
 
@@ -228,7 +228,7 @@ class SimResult:
         else:  # the driver's voltage v = (R/K) tau + K w (dcmotor current mode)
             rr = np.array([self.built.motors[a].resistance_ohm for a in AXES])
             volt = rr / kk * out + kk * rec[:, kernel.R_TRUE : kernel.R_TRUE + 2]
-        from sim.metrics import los_error_rad
+        from sim.core.metrics import los_error_rad
 
         los = los_error_rad(
             rec[:, None, kernel.R_QUAT : kernel.R_QUAT + 4], self.cmd[: self.n_done], self.built.scenario.control_hz

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from sim.sweep import SweepConfig  # noqa: E402
+from sim.studies.sweep import SweepConfig  # noqa: E402
 
 __all__ = ["summary_table", "best_heatmap"]
 

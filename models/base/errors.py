@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["ScenarioError", "DivergenceError"]
+import numpy as np
+
+__all__ = ["ScenarioError", "DivergenceError", "check_finite"]
 
 
 class ScenarioError(Exception):
@@ -46,3 +48,11 @@ class DivergenceError(RuntimeError):
 
     def __reduce__(self):
         return (DivergenceError, (self.index, self.args[0]))
+
+
+def check_finite(xs: np.ndarray) -> None:
+    """Raise :class:`DivergenceError` naming the first sample index that is not finite."""
+    bad = ~np.isfinite(xs)
+    if bad.any():
+        idx = int(np.argmax(bad.reshape(bad.shape[0], -1).any(axis=1)))
+        raise DivergenceError(idx, f"non-finite input at sample index {idx}")

@@ -1,7 +1,7 @@
 """An AR(p) description of a gyro record, as the ``noise: {model: ar}`` of a preset.
 
 The least-squares fit itself (seed section 3, eq. 14-16) and the AIC/BIC order choice are
-:mod:`filters.ar_fit`'s; this module only applies them to a recording and turns the result
+:mod:`models.characterisation.ar_fit`'s; this module only applies them to a recording and turns the result
 into :class:`models.gyro.ARNoise`, the schema the simulator generates AR noise from.
 
 Conventions: the record is in deg/s at ``sample_hz``; the AR model describes the WHOLE
@@ -19,7 +19,7 @@ from typing import Literal
 import numpy as np
 from pydantic import ValidationError
 
-from filters.ar_fit import OrderSelection, select_order
+from models.characterisation.ar_fit import OrderSelection, select_order
 from models.gyro import ARNoise
 from models.noise import ar_psd, ar_roots
 
@@ -33,7 +33,7 @@ class ARDescription:
     Attributes
     ----------
     selection
-        Every candidate order with its AIC/BIC (:class:`filters.ar_fit.OrderSelection`).
+        Every candidate order with its AIC/BIC (:class:`models.characterisation.ar_fit.OrderSelection`).
     sample_hz
         Rate the model was fitted at, Hz.
     segment
@@ -88,11 +88,11 @@ def fit_ar_description(
     segments
         Zero-rate record segments, deg/s (one for a continuous record).  Only the longest
         is used: a lag regression across a gap between segments would be wrong, and
-        :func:`filters.ar_fit.select_order` takes one record.
+        :func:`models.characterisation.ar_fit.select_order` takes one record.
     sample_hz
         Their sample rate, Hz.
     max_order, criterion
-        Passed to :func:`filters.ar_fit.select_order` (BIC: the consistent choice).
+        Passed to :func:`models.characterisation.ar_fit.select_order` (BIC: the consistent choice).
 
     Returns
     -------

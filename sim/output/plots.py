@@ -11,9 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.signal  # noqa: E402
 
-from sim import kernel  # noqa: E402
-from sim.metrics import los_error_rad  # noqa: E402
-from sim.trace import AXES  # noqa: E402
+from sim.core import kernel  # noqa: E402
+from sim.core.metrics import los_error_rad  # noqa: E402
+from sim.core.trace import AXES  # noqa: E402
 
 __all__ = ["plot_psd", "plot_boxes"]
 

@@ -9,9 +9,9 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from sim.compare import CompareResult, check_denoisers, run_compare, write_outputs
-from sim.results import atomic_dir
-from sim.trace import AXES
+from sim.core.results import atomic_dir
+from sim.core.trace import AXES
+from sim.studies.compare import CompareResult, check_denoisers, run_compare, write_outputs
 
 __all__ = ["compare_tables", "compare_main"]
 

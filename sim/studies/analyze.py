@@ -18,7 +18,7 @@ For a scenario this prints and writes (into ``DIR``):
   ``bode.png``, ``sensitivity.png``, ``isolation.png``, ``budget.png``.
 
 The CLI entry point is :func:`analyze_main`; bad input raises
-:class:`sim.errors.ScenarioError`.
+:class:`models.base.errors.ScenarioError`.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ import numpy as np
 from controllers.isolation import PRIMARY_BASE_AXIS, base_couplings
 from controllers.linear_loop import LoopReport, freq_resp, freq_resp_batch, loop_system
 from controllers.predict import SOURCES, Prediction, predict_built
-from sim.errors import ScenarioError
-from sim.trace import AXES
+from models.base.errors import ScenarioError
+from sim.core.trace import AXES
 
 __all__ = [
     "QUIET",
@@ -94,8 +94,8 @@ def _pinned(path: Path, sets: list[str]) -> tuple[list[str], float]:
     noise model the quiet runs switch off).  Also returns the control rate."""
     import json
 
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
     built = build(scn, path)
@@ -133,9 +133,9 @@ def identify_loop(
     the phasors are least-squares fits over ``[settle_s, settle_s + record_s)``.  The loop
     is broken at the error: ``L = Y_f / (R - Y_f)`` from the recorded denoised feedback.
     """
-    from sim import kernel
-    from sim.runner import build, simulate
-    from sim.scenario import load_scenario
+    from sim.core import kernel
+    from sim.core.runner import build, simulate
+    from sim.core.scenario import load_scenario
 
     pins, fc = _pinned(path, sets)
     f_all = _grid(0.5, 0.45 * fc, 2 * n_freq, 1.0 / record_s)
@@ -229,9 +229,9 @@ def measure_isolation(
     base rate, over ``[settle_s, settle_s + record_s)``.  Coulomb friction is off unless
     ``coulomb``.
     """
-    from sim import kernel
-    from sim.runner import build, simulate
-    from sim.scenario import load_scenario
+    from sim.core import kernel
+    from sim.core.runner import build, simulate
+    from sim.core.scenario import load_scenario
 
     pins, fc = _pinned(path, sets)
     if freqs is None:
@@ -278,8 +278,8 @@ class AnalyzeResult:
 
 def analyze(path: Path, sets: list[str], *, simulate_checks: bool = True) -> AnalyzeResult:
     """Run the analysis of ``path`` with ``--set`` overrides ``sets`` (see module docstring)."""
-    from sim.runner import build
-    from sim.scenario import load_scenario
+    from sim.core.runner import build
+    from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
     built = build(scn, path)
@@ -431,7 +431,7 @@ def write_outputs(res: AnalyzeResult, out: Path) -> None:
     """``analyze.json``, ``isolation.csv``, ``budget.csv``, ``cumulative_psd.csv`` (the
     cumulative weighted PSD of the LOS error: jitter and exposure jitter, µrad², all
     sources) and the PNGs into ``out``."""
-    from sim.results import write_json
+    from sim.core.results import write_json
 
     write_json(out / "analyze.json", result_dict(res))
     with open(out / "isolation.csv", "w", newline="") as fh:
@@ -555,13 +555,13 @@ def print_tables(res: AnalyzeResult, console) -> None:
 def analyze_main(scenario: Path, sets: list[str], out: Path) -> int:
     """``losim analyze SCENARIO [--set ...] --out DIR``: print, and write DIR atomically.
 
-    Returns 0.  Raises :class:`sim.errors.ScenarioError` for bad input (the CLI prints its
+    Returns 0.  Raises :class:`models.base.errors.ScenarioError` for bad input (the CLI prints its
     one line and exits 2); nothing is written then.
     """
     from rich.console import Console
 
     from filters.registry import DenoiserSpecError
-    from sim.results import atomic_dir
+    from sim.core.results import atomic_dir
 
     scenario = Path(scenario)
     try:
@@ -592,7 +592,7 @@ def prediction_flags(
     ``|predicted - mean| > ci`` and ``|predicted - mean| > rel_tol |mean|``), for
     ``losim compare``.
     """
-    from sim.stats import mean_ci
+    from sim.studies.stats import mean_ci
 
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]

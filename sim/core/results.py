@@ -15,9 +15,9 @@ import numpy as np
 # Metrics whose predictions controllers.predict supplies (drift_rms_urad_per_s is the RMS over
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
-from sim.metrics import axis_metrics, los_error_rad
-from sim.runner import SimResult
-from sim.trace import AXES
+from sim.core.metrics import axis_metrics, los_error_rad
+from sim.core.runner import SimResult
+from sim.core.trace import AXES
 
 __all__ = ["run_metrics", "atomic_dir", "write_json", "predictions"]
 
@@ -130,7 +130,7 @@ def _no_base(scn) -> bool:
 def run_metrics(res: SimResult) -> list[dict]:
     """metrics.json content for every run of ``res`` (status, per-axis metrics)."""
     scn = res.built.scenario
-    from sim import kernel
+    from sim.core import kernel
 
     n = res.n_done
     rec = res.rec[:n]

@@ -1,4 +1,4 @@
-"""Write :class:`~sim.trace.RunTrace` objects to a rerun ``.rrd`` recording, and read it back.
+"""Write :class:`~sim.core.trace.RunTrace` objects to a rerun ``.rrd`` recording, and read it back.
 
 Layout
 ------
@@ -22,7 +22,7 @@ Every trace of the mapping given to :func:`write_recording` lives under its own 
   of the payload transform it follows the payload
 - ``info``: static ``TextDocument`` (the trace's name and meta)
 
-``{axis}`` is one of :data:`sim.trace.AXES`.  The 3D transforms are flat (each one is the pose
+``{axis}`` is one of :data:`sim.core.trace.AXES`.  The 3D transforms are flat (each one is the pose
 in the world of ``/{key}/world``) and may be decimated to ``max_points_3d`` rows per run; every
 plot carries all ``n`` ticks.  All time series are on the timeline ``"time"`` (a duration: the
 tick time ``time_s`` rounded to the nanosecond).  A blueprint laying out one column per prefix
@@ -43,7 +43,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from sim.trace import AXES, BASE_AXES, RunTrace
+from sim.core.trace import AXES, BASE_AXES, RunTrace
 
 __all__ = [
     "RATE_SERIES",

@@ -4,7 +4,7 @@ A scenario file is YAML read with ``yaml.safe_load`` (a tag that would build a P
 object is refused), overridden by ``--set a.b.c=value`` pairs (the value is parsed as YAML,
 so ``--set gyro.bias_dps=[0.1,0]`` works), then validated by :class:`Scenario`: unknown
 keys, wrong types, negative or non-finite values, rates that are not integer multiples are
-refused with a :class:`sim.errors.ScenarioError` naming the file and the dotted key.
+refused with a :class:`models.base.errors.ScenarioError` naming the file and the dotted key.
 Units are in key names (GUIDE §5); SI inside.
 """
 
@@ -20,12 +20,12 @@ from pydantic import Field, ValidationError, model_validator
 
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
+from models.base.errors import ScenarioError
+from models.base.schema import NonNeg, Pos, StrictModel
 from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
 from models.motor import MotorConfig
-from sim.config import NonNeg, Pos, StrictModel
-from sim.errors import ScenarioError
 
 __all__ = ["Scenario", "KeyedValueError", "load_scenario", "apply_overrides", "parse_set"]
 
@@ -188,7 +188,7 @@ class Scenario(StrictModel):
 
 def _merged_gyro(cfg: GyroConfig) -> GyroConfig:
     """The gyro section merged with its preset; as written if the preset is not usable
-    (``sim.runner.build`` then reports that with the scenario file)."""
+    (``sim.core.runner.build`` then reports that with the scenario file)."""
     from models.gyro import resolve_gyro
 
     try:

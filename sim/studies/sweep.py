@@ -39,9 +39,9 @@ import numpy as np
 import yaml
 from pydantic import Field, ValidationError
 
-from sim.config import StrictModel
-from sim.errors import ScenarioError
-from sim.trace import AXES
+from models.base.errors import ScenarioError
+from models.base.schema import StrictModel
+from sim.core.trace import AXES
 
 __all__ = ["SweepConfig", "load_sweep", "points", "run_point", "run_sweep", "read_store"]
 
@@ -119,10 +119,10 @@ def points(cfg: SweepConfig) -> list[Point]:
 
 def run_point(scenario: str, fixed: list[str], point: Point, n_seeds: int) -> list[dict]:
     """Run one point (a batch of seeds) and return its rows (one per axis)."""
-    from sim.results import run_metrics
-    from sim.runner import build, simulate
-    from sim.scenario import load_scenario
-    from sim.stats import mean_ci
+    from sim.core.results import run_metrics
+    from sim.core.runner import build, simulate
+    from sim.core.scenario import load_scenario
+    from sim.studies.stats import mean_ci
 
     name, *params = point.denoiser.split(":")
     sets = fixed + list(point.overrides) + [f"denoiser.name={name}"] + [f"denoiser.params.{p}" for p in params]
@@ -224,7 +224,7 @@ def run_sweep(
     out.mkdir(parents=True, exist_ok=True)
     store = (path.parent / cfg.store).resolve() if cfg.store else out / "points.csv"
     # validate the scenario and one point before spawning anything
-    from sim.scenario import load_scenario
+    from sim.core.scenario import load_scenario
 
     load_scenario(scenario, cfg.set)
     pts = points(cfg)
