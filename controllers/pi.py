@@ -80,8 +80,9 @@ class DesignError(ValueError):
 def design_pi(loop: AxisLoop, spec: ClosedLoopSpec) -> tuple[float, float]:
     """Gains that put the loop's dominant closed-loop pair at ``spec`` (exact placement).
 
-    Solves ``(p-1) D(p) + kp (p-1) N(p) + ki T p N(p) = 0`` for real ``kp, ki`` at
-    ``p = exp(s T)``, with ``N/D`` the feedback path without the PI.
+    Solves ``(p-1) + (kp (p-1) + ki T p) G(p) = 0`` for real ``kp, ki`` at
+    ``p = exp(s T)``, with ``G`` the feedback path without the PI
+    (:meth:`controllers.linear_loop.AxisLoop.feedback_at`, evaluated in state space).
     """
     t = loop.t
     wn = 2 * math.pi * spec.natural_hz
@@ -164,7 +165,7 @@ def inductance_for_cancellation(loop: AxisLoop, spec: ClosedLoopSpec) -> float:
     lo, hi = 0.3 * l_cont, 1.2 * l_cont
 
     def resid(ind: float) -> float:
-        trial = replace(loop, motor=replace(loop.motor, inductance_h=ind))
+        trial = replace(loop, motor=replace(loop.motor, inductance_h=ind))  # plant data only: blocks unchanged
         kp, ki = design_pi(trial, spec)
         return kp / (kp + ki * loop.t) - target
 

@@ -438,7 +438,7 @@ def _inapplicable(cfg_denoiser_lti: bool, scn, loops: dict | None = None) -> lis
 
 
 def predict_built(built, *, grid: np.ndarray | None = None, with_friction: bool = True) -> Prediction:
-    """Predictions for a built scenario (``sim.core.runner.Built``)."""
+    """Predictions for a built scenario (``sim.core.runner.Resolved``)."""
     from filters.base import LTIDenoiser
 
     scn = built.scenario
@@ -648,7 +648,7 @@ def predict(
     Parameters
     ----------
     loops
-        ``{axis: AxisLoop}`` (``sim.core.runner.Built.loops``), with an LTI denoiser or none.
+        ``{axis: AxisLoop}`` (``sim.core.runner.Resolved.loops``), with an LTI denoiser or none.
     couplings
         ``controllers.isolation.base_couplings``.
     gyro, dist

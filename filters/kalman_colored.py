@@ -58,7 +58,7 @@ What the loop's linear model must do with it.  The output is ``Y = H_g(z) G + H_
 gyro gives the true rate back: ``H_g(z) F(z) P(z) + H_u(z) z^-1 = P(z)`` (``P`` the
 discrete plant from the amplifier output to the true rate at the ticks, ``F`` the gyro
 biquad); the feedback path the PI sees is then the plant itself, while the gyro noise
-reaches the loop through ``H_g`` alone (:func:`feedback_path`).
+reaches the loop through ``H_g`` alone (the loop's interconnect, ``controllers.linear_loop``).
 
 What it cannot do.  Below the frequency where the disturbance-driven rate spectrum
 crosses the intrinsic-noise spectrum it trusts the model over the gyro: a constant
@@ -88,12 +88,12 @@ import numpy as np
 import scipy.linalg
 from pydantic import Field, field_validator, model_validator
 
-from controllers.linear_loop import plant_ss
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import steady_state_gain
 from models import noise as noise_mod
 from models.base.schema import NonNeg, Pos, StrictModel
 from models.gimbal import AxisPlant, MotorParams
+from models.plant_linear import plant_ss
 
 __all__ = [
     "ColoredPlantParams",
@@ -108,7 +108,6 @@ __all__ = [
     "params_from_plant",
     "consistency_check",
     "simulate_model",
-    "feedback_path",
     "minimal_ss",
     "gauss_markov_for_bias_instability",
     "DEFAULT_DISTURBANCE_NM_RTHZ",
@@ -559,7 +558,7 @@ class PlantContext:
 
     @classmethod
     def from_built(cls, built: Any) -> PlantContext:
-        """From a ``sim.core.runner.Built`` (its loops carry plant, motor and amplifier)."""
+        """From a ``sim.core.runner.Resolved`` (its loops carry plant, motor and amplifier)."""
         return cls(
             plants={a: built.loops[a].plant for a in built.loops},
             motors={a: built.loops[a].motor for a in built.loops},
@@ -828,38 +827,3 @@ def minimal_ss(sys: control.StateSpace, tol: float = 1e-9) -> control.StateSpace
     a1, b1, c1 = _controllable_part(a, b, c, tol)
     a2t, c2t, b2t = _controllable_part(a1.T, c1.T, b1.T, tol)
     return control.ss(a2t.T, b2t.T, c2t.T, d, sys.dt)
-
-
-def feedback_path(den: KalmanColoredDenoiser, loop: Any, axis: int = 0, rtol: float = 1e-8) -> control.StateSpace:
-    """The path from the amplifier output to the denoiser output, ``H_g F P + H_u z^-1``, for the
-    loop's linear model (``controllers.linear_loop.AxisLoop``: ``plant_d()``, ``gyro_lp``, ``t``).
-
-    Whatever the gain, the filter reproduces its own model: ``H_g F_m P_m + H_u z^-1 = P_m``.  So
-    when the loop's sensed plant ``F P`` equals the filter's model ``F_m P_m`` (relative
-    difference below ``rtol`` on a frequency grid: :func:`params_from_plant` builds it so),
-    the path is the loop's own plant to the true rate, ``loop.plant_d()[0, 0]``, returned as
-    is (its structure intact: a cable's zero at DC stays exact).  Otherwise the sum, reduced
-    by :func:`minimal_ss`.
-    """
-    pd = loop.plant_d()
-    p_true, sensed = pd[0, 0], pd[1, 0]
-    if loop.gyro_lp is not None:
-        b0, b1, b2, a1, a2 = loop.gyro_lp
-        sensed = control.tf2ss(control.tf([b0, b1, b2], [1.0, a1, a2], loop.t)) * sensed
-    m = den.models[axis]
-    w = np.pi * den.sample_hz * np.logspace(-5, -0.01, 60)
-    zz = np.exp(1j * w / den.sample_hz)
-    eye = np.eye(m.n)
-    model = np.array([m.h @ np.linalg.solve(z * eye - m.phi, m.gamma) for z in zz])
-    a, b, c, d = (np.asarray(x, dtype=float) for x in (sensed.A, sensed.B, sensed.C, sensed.D))
-    ident = np.eye(a.shape[0])
-    loop_resp = np.array([(c @ np.linalg.solve(z * ident - a, b))[0, 0] + d[0, 0] for z in zz])
-    if math.isclose(1.0 / den.sample_hz, loop.t, rel_tol=1e-12) and np.max(np.abs(model - loop_resp)) <= rtol * max(
-        float(np.max(np.abs(loop_resp))), 1e-300
-    ):
-        return p_true
-    dt = 1.0 / den.sample_hz
-    hg = control.tf2ss(den.transfer_function(axis))
-    hu = control.tf2ss(den.input_transfer_function(axis))
-    delay = control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], dt)
-    return minimal_ss(hg * sensed + hu * delay)

@@ -45,12 +45,12 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 @app.command()
 def validate(scenario: Path, set_: SetOpt = None) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
     try:
         scn = load_scenario(scenario, set_ or [])
-        built = build(scn, scenario)
+        built = resolve(scn, scenario)
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     typer.echo(f"{scenario}: ok ({built.scenario.name}, {scn.n_ticks} ticks)")

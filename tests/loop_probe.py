@@ -10,8 +10,8 @@ import control
 import numpy as np
 
 from controllers.linear_loop import freq_resp
-from sim.core import kernel
-from sim.core.runner import build, simulate
+from sim.core.resolve import resolve
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
 
@@ -61,13 +61,13 @@ def step_pair(path: str, sets: list[str], amp_dps: float = 0.5, t_step: float = 
         f"{{axis: elevation, start_s: {t_step}, amplitude_dps: {amp_dps}}}]"
     )
     scn = load_scenario(path, QUIET + sets + [cmd, "duration_s=1.2"])
-    b = build(scn, path)
+    b = resolve(scn, path)
     res = simulate(b, [0])
     t = 1.0 / scn.control_hz
     k0 = int(round(t_step * scn.control_hz))
     out = {}
     for a, axis in enumerate(AXES):
-        y = res.rec[:, 0, kernel.R_TRUE + a]
+        y = res.signal("w_true")[:, 0, a]
         cl = b.loops[axis].closed_loop()["command"]
         yl = np.asarray(control.forced_response(cl, T=np.arange(len(y)) * t, U=res.cmd[:, a]).outputs)
         fin = math.radians(amp_dps)
@@ -83,7 +83,7 @@ def freq_pair(path: str, sets: list[str], freqs: list[float], amp_dps: float = 0
     """
     sines = ",".join(f"{{axis: {ax}, amplitude_dps: {amp_dps}, frequency_hz: {f}}}" for f in freqs for ax in AXES)
     scn = load_scenario(path, QUIET + sets + [f"command.sines=[{sines}]", f"duration_s={settle_s + 3}"])
-    b = build(scn, path)
+    b = resolve(scn, path)
     res = simulate(b, [0])
     t = np.arange(res.cmd.shape[0]) / scn.control_hz
     k0 = int(round(settle_s * scn.control_hz))
@@ -91,7 +91,7 @@ def freq_pair(path: str, sets: list[str], freqs: list[float], amp_dps: float = 0
     x = np.column_stack([fn(2 * np.pi * f * tt) for f in freqs for fn in (np.sin, np.cos)] + [np.ones_like(tt)])
     out = {}
     for a, axis in enumerate(AXES):
-        c = np.linalg.lstsq(x, res.rec[k0:, 0, kernel.R_TRUE + a], rcond=None)[0]
+        c = np.linalg.lstsq(x, res.signal("w_true")[k0:, 0, a], rcond=None)[0]
         h_sim = np.array([complex(c[2 * i], c[2 * i + 1]) for i in range(len(freqs))]) / math.radians(amp_dps)
         h_lin = freq_resp(b.loops[axis].closed_loop()["command"], 2 * np.pi * np.asarray(freqs))
         out[axis] = (h_sim, h_lin)

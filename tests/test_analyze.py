@@ -23,8 +23,9 @@ import pytest
 
 from controllers.linear_loop import freq_resp
 from models.base.errors import ScenarioError
+from sim.core.resolve import resolve
 from sim.core.results import predictions, run_metrics
-from sim.core.runner import build, simulate
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
 from sim.studies.analyze import analyze, analyze_main, measure_isolation
@@ -48,7 +49,7 @@ TOL = {"rate_error_var_dps2": 0.05, "jitter_rms_urad": 0.10, "exposure_jitter_rm
 
 def _pred_vs_sim(path: str, sets: list[str], n_seeds: int, duration: float):
     scn = load_scenario(path, sets + [f"duration_s={duration}"])
-    built = build(scn, path)
+    built = resolve(scn, path)
     res = simulate(built, list(range(100, 100 + n_seeds)))
     runs = run_metrics(res)
     pred = predictions(res)
@@ -84,7 +85,7 @@ def test_coulomb_friction_linearised_prediction_is_reported() -> None:
     """
     path, sets, n, dur = "scenarios/vehicle_vibration.yaml", [], 8, 22.0
     on = _pred_vs_sim(path, sets, n, dur)
-    off_b = build(load_scenario(path, OFF + [f"duration_s={dur}"]), path)
+    off_b = resolve(load_scenario(path, OFF + [f"duration_s={dur}"]), path)
     from controllers.predict import predict_built
 
     off = predict_built(off_b)

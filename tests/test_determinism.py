@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.core.runner import build, simulate
+from sim.core.resolve import resolve
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 from sim.tools.bench import _same_gains
 
@@ -37,7 +38,7 @@ def test_changing_the_denoiser_keeps_the_gyro_noise() -> None:
     pinned = _same_gains(QS, base)
     res = {}
     for den in ("none", "lowpass"):
-        b = build(load_scenario(QS, base + pinned + [f"denoiser.name={den}"]), QS)
+        b = resolve(load_scenario(QS, base + pinned + [f"denoiser.name={den}"]), QS)
         res[den] = simulate(b, [3])
     assert np.array_equal(res["none"].gyro_err, res["lowpass"].gyro_err)
     # ... while the loop itself did change
@@ -45,7 +46,7 @@ def test_changing_the_denoiser_keeps_the_gyro_noise() -> None:
 
 
 def test_batch_equals_one_by_one() -> None:
-    b = build(load_scenario(QS, SHORT), QS)
+    b = resolve(load_scenario(QS, SHORT), QS)
     both = simulate(b, [5, 6])
     for i, s in enumerate((5, 6)):
         one = simulate(b, [s])

@@ -7,7 +7,8 @@ import pytest
 from mujoco import batch as mjbatch
 
 import sim.core.runner as runner
-from sim.core.runner import build, simulate
+from sim.core.resolve import resolve
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 
 QS = "scenarios/quickstart.yaml"
@@ -16,7 +17,7 @@ _REAL_BATCH = mjbatch.Batch
 
 @pytest.fixture(scope="module")
 def built():
-    return build(load_scenario(QS, ["duration_s=2.5", "output.recording=false"]), QS)
+    return resolve(load_scenario(QS, ["duration_s=2.5", "output.recording=false"]), QS)
 
 
 def test_non_finite_gyro_in_one_run(built, monkeypatch) -> None:

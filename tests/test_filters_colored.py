@@ -12,7 +12,8 @@ import pytest
 from filterpy.kalman import KalmanFilter
 from scipy.signal import lfilter as scipy_lfilter
 
-from controllers.linear_loop import AxisLoop, freq_resp
+from controllers.blocks.standard import standard_loop
+from controllers.linear_loop import freq_resp
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_from_ar
 from filters.kalman_colored import (
@@ -23,7 +24,6 @@ from filters.kalman_colored import (
     build_model,
     consistency_check,
     detectability,
-    feedback_path,
     params_from_plant,
     run_lti,
     simulate_model,
@@ -250,7 +250,6 @@ def test_with_an_exact_model_the_loop_sees_the_plant_itself(lp) -> None:
 
     plant = AxisPlant(0.016, 0.002, 0.0, 0.02, 0.94)
     motor = MotorParams(0.252, 0.00025, 0.0306, 0.0307, 0.0)
-    loop = AxisLoop(plant=plant, motor=motor, amplifier="voltage", control_hz=1000.0, gyro_lp=lp)
     p = KalmanColoredParams(
         plants=[ColoredPlantParams.from_loop_parts(plant, motor, "voltage")],
         disturbance_torque_nm_rthz=1e-3,
@@ -261,6 +260,7 @@ def test_with_an_exact_model_the_loop_sees_the_plant_itself(lp) -> None:
         gyro_lp=None if lp is None else list(lp),
     )
     den = KalmanColoredDenoiser(p, 1000.0, 1)
+    loop = standard_loop(plant, motor, "voltage", 1000.0, gyro_lp=lp, denoiser=den)
     pd = loop.plant_d()
     sensed = pd[1, 0]
     if lp is not None:
@@ -272,15 +272,16 @@ def test_with_an_exact_model_the_loop_sees_the_plant_itself(lp) -> None:
     np.testing.assert_allclose(freq_resp(raw, w) / freq_resp(pd[0, 0], w), 1.0, atol=1e-5)
     hg = freq_resp(control.tf2ss(den.transfer_function()), w)
     assert np.max(np.abs(hg - 1.0)) > 0.5  # while the gyro path alone is far from 1
-    # feedback_path recognises the exact model and hands back the loop's own plant
-    same = feedback_path(den, loop)
-    assert same.nstates == pd[0, 0].nstates and np.array_equal(same.A, pd[0, 0].A)
-    # a filter built on another plant: the reduced sum, no longer the plant
+    # the loop's one interconnect (the drive input is one more connection) gives the plant
+    fb = loop.system(("u",), ("yf",), without=("pi",))
+    np.testing.assert_allclose(freq_resp(fb, w) / freq_resp(pd[0, 0], w), 1.0, atol=1e-5)
+    # a filter built on another plant: the sum, no longer the plant
     other = KalmanColoredDenoiser(
         p.model_copy(update={"plants": [p.plants[0].model_copy(update={"inertia_kgm2": 0.024})]}), 1000.0, 1
     )
-    fb = feedback_path(other, loop)
-    assert fb.nstates <= pd[0, 0].nstates + other.order + (2 if lp else 0)
+    fb = standard_loop(plant, motor, "voltage", 1000.0, gyro_lp=lp, denoiser=other).system(
+        ("u",), ("yf",), without=("pi",)
+    )
     ratio = freq_resp(fb, w) / freq_resp(pd[0, 0], w)
     assert np.max(np.abs(ratio - 1.0)) > 0.01
     np.testing.assert_allclose(
@@ -306,11 +307,11 @@ def test_minimal_ss_removes_cancelled_modes() -> None:
 
 
 def _built(sets: list[str]):
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
     path = "scenarios/paper_rate_noise.yaml"
-    return build(load_scenario(path, sets), path)
+    return resolve(load_scenario(path, sets), path)
 
 
 def test_params_from_plant_takes_the_loop_and_the_gyro() -> None:
@@ -331,11 +332,11 @@ def test_params_from_plant_takes_the_loop_and_the_gyro() -> None:
 
 def test_params_from_plant_for_an_ieee_gyro() -> None:
     """ADIS16405 in the quickstart loop: R from ND through the 330 Hz low-pass and the LSB, GM for B."""
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
     path = "scenarios/quickstart.yaml"
-    built = build(load_scenario(path, ["duration_s=3"]), path)
+    built = resolve(load_scenario(path, ["duration_s=3"]), path)
     p = params_from_plant(built.gyro, 1000.0, PlantContext.from_built(built))
     nd, fn, zeta = 0.05, 330.0, 0.7071
     assert p.white_std_dps == pytest.approx(math.sqrt(nd**2 * math.pi * fn / (4 * zeta) + 0.05**2 / 12))

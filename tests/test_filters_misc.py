@@ -18,8 +18,8 @@ from filters.registry import REGISTRY, DenoiserConfig, DenoiserSpecError, make_d
 from filters.wavelet_causal import frequency_response
 from models.base.errors import DivergenceError
 from models.characterisation.ar_fit import fit_ar, select_order
-from sim.core import kernel
-from sim.core.runner import build, simulate
+from sim.core.resolve import resolve
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 
 FS = 1000.0
@@ -216,12 +216,13 @@ def _yaml(case: str) -> str:
 @pytest.mark.parametrize("case", ["notch", "kalman-ar2", "kalman-ar2-tv", "wavelet-causal"])
 def test_in_the_loop_a_non_finite_sample_ends_that_run_diverged(case: str, monkeypatch) -> None:
     scn = load_scenario(QUICK, LOOP_SETS + [_yaml(case)])
-    b = build(scn, QUICK)
+    b = resolve(scn, QUICK)
     if isinstance(make(case), LTIDenoiser):
         # the linear model of the loop includes the denoiser's transfer function
         tf = make(case).transfer_function()
         z = np.exp(2j * np.pi * 20.0 / FS)
-        assert complex(b.loops["azimuth"].denoiser(z)) == pytest.approx(complex(tf(z)))
+        face = control.ss2tf(b.loops["azimuth"].block("denoiser").linear(0))
+        assert complex(face(z)) == pytest.approx(complex(tf(z)))
     clean = simulate(b, [1, 2])
     orig = runner.gyro_error
 
@@ -236,7 +237,7 @@ def test_in_the_loop_a_non_finite_sample_ends_that_run_diverged(case: str, monke
     assert res.status.tolist() == [-1, 50]
     assert "non-finite at t = 0.0500 s" in res.reasons[1]
     np.testing.assert_array_equal(res.rec[:, 0], clean.rec[:, 0])
-    assert np.isfinite(res.rec[:, 0, kernel.R_FILT : kernel.R_FILT + 2]).all()
+    assert np.isfinite(res.signal("yf")[:, 0]).all()
 
 
 # ----------------------------------------------------------------------------- AR fit

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.core.runner import build
+from sim.core.resolve import resolve
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
 from sim.studies.compare import pinned_gains
@@ -18,8 +18,8 @@ P = "scenarios/compare_paper.yaml"
 
 @pytest.mark.slow
 def test_identified_lowpass_matches_its_transfer_function() -> None:
-    pins = pinned_gains(build(load_scenario(P), P))
-    b = build(load_scenario(P, pins + ["denoiser.name=lowpass", "denoiser.params={cutoff_hz: 100}"]), P)
+    pins = pinned_gains(resolve(load_scenario(P), P))
+    b = resolve(load_scenario(P, pins + ["denoiser.name=lowpass", "denoiser.params={cutoff_hz: 100}"]), P)
     got = identify_denoiser(b, [1, 2])
     den = b.new_denoiser()
     for a, axis in enumerate(AXES):

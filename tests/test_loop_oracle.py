@@ -23,6 +23,9 @@ CASES = {
         "scenarios/paper_rate_noise.yaml",
         ["motor.amplifier.mode=current", "motor.amplifier.current_limit_a=20", "controller.k_pwm=1"],
     ),
+    # an optional block (controllers/blocks/prefilter.py): its compiled face in the MuJoCo
+    # loop against its linear face inside the one interconnect
+    "prefilter": ("scenarios/paper_rate_noise.yaml", ["blocks={prefilter: {cutoff_hz: 8}}"]),
     "gyro_latency": (
         "scenarios/vehicle_vibration.yaml",
         [

@@ -13,9 +13,9 @@ import pytest
 
 from controllers.pi import inductance_for_cancellation
 from controllers.seed_theory import bandlimited_ratio, eq11_bandwidth, held_ratio
-from sim.core import kernel
+from sim.core.resolve import resolve
 from sim.core.results import predictions
-from sim.core.runner import build, simulate
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
 from sim.studies.stats import block_values, mean_ci
@@ -26,7 +26,7 @@ PATH = "scenarios/paper_rate_noise.yaml"
 @pytest.fixture(scope="module")
 def paper_run():
     scn = load_scenario(PATH, ["duration_s=51"])
-    built = build(scn, PATH)
+    built = resolve(scn, PATH)
     res = simulate(built, list(range(1, 9)))
     return built, res
 
@@ -34,7 +34,7 @@ def paper_run():
 def test_motor_cancels_the_mechanical_pole() -> None:
     """The scenario's inductances are the ones for which the PI zero cancels the
     mechanical pole (what makes the loop eq. 2)."""
-    built = build(load_scenario(PATH), PATH)
+    built = resolve(load_scenario(PATH), PATH)
     for axis in AXES:
         loop = built.loops[axis]
         want = inductance_for_cancellation(loop, built.scenario.controller.closed_loop)
@@ -57,7 +57,7 @@ def test_rate_noise_matches_linear_prediction(paper_run) -> None:
     scn = built.scenario
     k0 = int(scn.metrics.warmup_s * scn.control_hz)
     block = int(5 * scn.control_hz)
-    rate = np.degrees(res.rec[k0:, :, kernel.R_TRUE : kernel.R_TRUE + 2])
+    rate = np.degrees(res.signal("w_true")[k0:])
     noise = np.degrees(res.gyro_err[k0:])
     ev2_b = block_values(rate, block, lambda s: np.mean((s - s.mean(axis=1, keepdims=True)) ** 2, axis=1))
     s2_b = block_values(noise, block, lambda s: np.mean((s - s.mean(axis=1, keepdims=True)) ** 2, axis=1))

@@ -10,8 +10,8 @@ import pytest
 
 from models.disturbance import base_motion
 from models.gimbal import mass_matrix_diag
-from sim.core import kernel
-from sim.core.runner import SENSOR_OFFSETS, build, simulate
+from sim.core.resolve import SENSOR_OFFSETS, resolve
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 
 VV = "scenarios/vehicle_vibration.yaml"
@@ -22,7 +22,7 @@ def test_joint_inertia_matches_parallel_axis_theorem(el: float) -> None:
     """MuJoCo's joint-space inertia (mj_fullM) equals the analytic axis inertias that the
     linear model uses (payload tilted by the elevation, imbalance offset, armature)."""
     scn = load_scenario(VV, ["gimbal.structural_mode=null", f"gimbal.elevation_deg={el}"])
-    b = build(scn, VV)
+    b = resolve(scn, VV)
     diag = mass_matrix_diag(b.xml)
     m = b.model
     for axis in ("azimuth", "elevation"):
@@ -34,10 +34,10 @@ def test_base_follows_its_prescribed_motion() -> None:
     """The vehicle's rate follows the commanded base motion whatever the gimbal does: the
     rate one tick after a command (ZOH) is within 1 % RMS of it."""
     scn = load_scenario(VV, ["duration_s=3.5"])
-    b = build(scn, VV)
+    b = resolve(scn, VV)
     res = simulate(b, [11], full_record=True)
     bm = base_motion(scn.disturbance, [11], scn.n_ticks, scn.control_hz, Path("scenarios"), None)
-    o = kernel.NREC_BASE + SENSOR_OFFSETS["base_gyro"]
+    o = res.built.layout.n_rec_base + SENSOR_OFFSETS["base_gyro"]
     got = res.rec[1:, 0, o : o + 3]
     want = bm.rate_rad_s[:-1, 0, :]
     rel = np.sqrt(np.mean((got - want) ** 2, axis=0)) / np.sqrt(np.mean(want**2, axis=0))
@@ -48,8 +48,8 @@ def test_vehicle_does_not_sag() -> None:
     """The vehicle's weight is compensated (gravcomp), so with no linear vibration it does
     not sink on its z servo (only the 5 kg gimbal loads it: ~25 um/s with kv = 2e6)."""
     qs = "scenarios/quickstart.yaml"
-    res = simulate(build(load_scenario(qs, ["duration_s=3"]), qs), [1], full_record=True)
-    p = kernel.NREC_BASE + SENSOR_OFFSETS["base_pos"]
+    res = simulate(resolve(load_scenario(qs, ["duration_s=3"]), qs), [1], full_record=True)
+    p = res.built.layout.n_rec_base + SENSOR_OFFSETS["base_pos"]
     zs = res.rec[:, 0, p + 2]
     assert abs(zs[-1] - zs[0]) < 2e-4
 
@@ -71,7 +71,7 @@ def test_structural_mode_frequency_in_mujoco() -> None:
             "controller.gains={azimuth: {kp: 1, ki: 0}, elevation: {kp: 1, ki: 0}}",
         ],
     )
-    b = build(scn, VV)
+    b = resolve(scn, VV)
     m = b.model
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)

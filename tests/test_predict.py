@@ -29,7 +29,7 @@ from controllers.predict import (
     random_walk_weight,
 )
 from models.gyro import GyroConfig, gyro_error, resolve_gyro
-from sim.core.runner import build
+from sim.core.resolve import resolve
 from sim.core.scenario import load_scenario
 from sim.studies.analyze import bandwidth_from_response, margins_from_response, prediction_flags
 
@@ -114,7 +114,7 @@ CASES = {
 def test_extended_loop_matches_closed_loop(case: str) -> None:
     """With the base inputs the loop is still the one of AxisLoop.closed_loop()."""
     path, sets = CASES[case]
-    b = build(load_scenario(path, sets), path)
+    b = resolve(load_scenario(path, sets), path)
     cps = base_couplings(b.scenario.gimbal, b.motors)
     f = np.array([0.3, 1.0, 5.0, 20.0, 60.0, 200.0, 450.0])
     for axis, loop in b.loops.items():
@@ -200,7 +200,7 @@ def test_drift_weight_is_the_ls_slope() -> None:
 def test_white_rate_ratio_equals_h2_norm() -> None:
     """The seed loop: held white noise, the PSD integral equals noise_gain_held."""
     path = "scenarios/paper_rate_noise.yaml"
-    b = build(load_scenario(path), path)
+    b = resolve(load_scenario(path), path)
     p = predict_built(b)
     assert p.applies
     for axis, loop in b.loops.items():
@@ -211,17 +211,17 @@ def test_white_rate_ratio_equals_h2_norm() -> None:
 
 def test_not_applicable_reasons() -> None:
     path = "scenarios/quickstart.yaml"
-    b = build(load_scenario(path, ["denoiser={name: wavelet-causal}"]), path)
+    b = resolve(load_scenario(path, ["denoiser={name: wavelet-causal}"]), path)
     p = predict_built(b)
     assert not p.applies and "not LTI" in p.reasons[0]
-    b = build(load_scenario(path, ["command.sines=[{axis: azimuth, amplitude_dps: 1, frequency_hz: 2}]"]), path)
+    b = resolve(load_scenario(path, ["command.sines=[{axis: azimuth, amplitude_dps: 1, frequency_hz: 2}]"]), path)
     assert not predict_built(b).applies
 
 
 def test_base_couplings_geometry() -> None:
     """Elevation sees only pitch; the cross-elevation rate sees roll through sin(el)."""
     path = "scenarios/vehicle_vibration.yaml"
-    b = build(load_scenario(path), path)
+    b = resolve(load_scenario(path), path)
     cps = base_couplings(b.scenario.gimbal, b.motors)
     el = math.radians(b.scenario.gimbal.elevation_deg)
     assert cps["azimuth"].direct[0] == pytest.approx(-math.sin(el))
@@ -240,7 +240,7 @@ def test_base_couplings_geometry() -> None:
 def test_margins_from_response_on_the_model() -> None:
     """The grid reading of margins and bandwidth equals the model's report()."""
     path = "scenarios/vehicle_vibration.yaml"
-    b = build(load_scenario(path), path)
+    b = resolve(load_scenario(path), path)
     f = np.geomspace(0.5, 450, 400)
     for loop in b.loops.values():
         rep = loop.report()

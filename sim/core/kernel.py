@@ -1,56 +1,67 @@
-"""The compiled per-tick work of the loop: gyro -> denoiser -> PI -> amplifier.
+"""The compiled tick kernel, generated from the blocks of the loop.
 
-One call of :func:`tick` does, for every run ``r`` and axis ``a`` of the batch (arrays of
-shape ``(n_runs, n_axes)``), in this fixed order (GUIDE §1; the linear model in
-``controllers.linear_loop`` states the same semantics):
+Mechanism (chosen for issue 8; see ``docs/architecture.md``): every block with a compiled
+face (``controllers.blocks.base.KernelFace``) supplies a numba step function and named
+parameter and state slots.  :func:`layout` lays the slots out (parameter rows ``P[axis,
+slot]``, state columns ``S[run, axis, slot]``, record columns ``rec[tick, run, col]``)
+by name, and :func:`generate` writes the tick kernel of the composition as Python source
+that calls the step functions in tick order; the source goes to a file named by its hash
+(``_generated/`` beside this module, or the user cache) and is imported, so numba caches
+the compiled kernel on disk like any other.  A block without a compiled face (a
+pure-Python denoiser) splits the tick into two compiled segments, ``sense`` (up to it)
+and ``actuate`` (after it), and is stepped from Python between them, once per tick for the
+whole batch.
 
-1. sample the gyro: ``w = M @ sensordata[gyro]`` (scale factor and misalignment; the
-   sensor data are current at ``t_k``, latency applied by MuJoCo's sensor delay), the
-   bandwidth biquad at the control rate, plus the precomputed additive gyro error
-   ``gerr[k]``, then quantisation and range saturation;
-2. denoise: a discrete state-space filter per axis (``none`` is ``D = 1``) with inputs
-   ``[gyro, previous amplifier output]``;
-3. the PI with clamping anti-windup (``controllers.pi``), saturated at ``u_max``;
-4. write the amplifier command and the base-servo commands into ``ctrl``, held until the
-   next tick (ZOH);
-5. record, and flag a run whose numbers are not finite or whose rate exceeds the limit.
+The tick order, stated once (``docs/conventions.md`` §4), for every run ``r`` of the
+batch at tick ``k``:
 
-Non-LTI denoisers run between :func:`sense` (step 1) and :func:`actuate` (steps 3-5).
+1. a run that has ended gets zero motor commands and nothing else;
+2. sense: the blocks that read the gyro sensor (the gyro path) for every axis; a
+   non-finite sample ends the run (status ``k``, zero motor commands);
+3. the other blocks in order for each axis (denoiser, optional blocks, PI, amplifier);
+   ``drive`` is written to the motor's ``ctrl``, held until the next tick (ZOH); the
+   recorded signals go to ``rec[k, r]``; ``X_prev`` slots take this tick's ``X``;
+4. the base servos get their commands, the payload quaternion (and, for a full record,
+   the whole sensor row) is recorded; a run whose true rate exceeds the limit or whose
+   feedback is not finite ends (status ``k``, zero motor commands);
 
-Parameter rows of ``P`` (per axis), state columns of ``S`` and record columns are named by
-the ``P_*``, ``S_*`` and ``R_*`` constants below.
+then the physics advances ``n_sub`` steps (``sim.core.runner``).
+
+Frame signals (provided by the kernel, not by blocks): ``gyro_x/y/z`` (the delayed gyro
+sensor components), ``w_true`` (the true payload rate on the axis), ``n_gyro``
+(``gerr[k, r, a]``), ``r`` (``cmd[k, a]``).
 """
 
 from __future__ import annotations
 
-import math
+import hashlib
+import importlib.util
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numba as nb
+import numpy as np
 
-# parameter rows, P[axis, row]
-P_EGAIN, P_KP, P_KIT, P_UMAX, P_OUT, P_M0, P_M1, P_M2 = range(8)
-P_B0, P_B1, P_B2, P_A1, P_A2, P_LP, P_Q, P_RANGE, P_AW, P_RATE_LIMIT = range(8, 18)
-NP = 18
-# state columns, S[run, axis, col]
-S_LP1, S_LP2, S_INT, S_U = range(4)
-S_DEN = 4
-# index vector iv: [gyro offset, payload quat offset, n base joints, motor ctrl (2),
-# base servo ctrl (n base), ..., true-rate offset at IV_TRUE]
-IV_TRUE = 11
-# record columns
-R_TRUE, R_RAW, R_FILT, R_OUT = 0, 2, 4, 6  # each two axes
-R_QUAT = 8  # payload quaternion (4)
-NREC_BASE = 12
+from controllers.blocks.base import Block
 
-__all__ = ["tick", "sense", "actuate", "compiled", "NP", "NREC_BASE"]
+__all__ = ["Layout", "layout", "compiled", "kernels", "IV_GYRO", "IV_QUAT", "IV_NBASE", "IV_TRUE", "IV_MOTOR"]
+
+# the index vector iv: offsets in sensordata and actuator ids, named
+IV_GYRO, IV_QUAT, IV_TRUE, IV_NBASE, IV_MOTOR = range(5)  # motors at IV_MOTOR + a, servos after
+#: Recorded signals (two columns each, one per axis), in record order.
+RECORDED = ("w_true", "g", "yf", "drive")
+FRAME_SIGNALS = ("gyro_x", "gyro_y", "gyro_z", "w_true", "n_gyro", "r")
+FRAME_PARAMS = ("rate_limit",)
 
 
 def compiled(fn, *example_args):
     """The compiled entry point of a kernel for these argument types.
 
     Calling a numba dispatcher re-derives the type of every argument at every call
-    (~0.6 us for the 17 arrays of :func:`tick`); the entry point of the matching overload
-    does only the unboxing.  Compiles (or loads from the cache) on first use.
+    (~0.6 us for a dozen arrays); the entry point of the matching overload does only the
+    unboxing.  Compiles (or loads from the cache) on first use.
     """
     sig = tuple(nb.typeof(a) for a in example_args)
     if sig not in fn.overloads:
@@ -58,128 +69,249 @@ def compiled(fn, *example_args):
     return fn.overloads[sig].entry_point
 
 
-@nb.njit(cache=True, inline="always")
-def _sense_one(r, k, sens, P, S, gerr, iv, ybuf):
-    g0 = iv[0]
-    ok = True
-    for a in range(2):
-        w = P[a, P_M0] * sens[r, g0] + P[a, P_M1] * sens[r, g0 + 1] + P[a, P_M2] * sens[r, g0 + 2]
-        if P[a, P_LP] > 0.0:  # DF2T biquad
-            y = P[a, P_B0] * w + S[r, a, S_LP1]
-            S[r, a, S_LP1] = P[a, P_B1] * w - P[a, P_A1] * y + S[r, a, S_LP2]
-            S[r, a, S_LP2] = P[a, P_B2] * w - P[a, P_A2] * y
-            w = y
-        y = w + gerr[k, r, a]
-        if not math.isfinite(y):  # before quantising: floor(NaN) is undefined in numba
-            ok = False
-            ybuf[r, a] = y
+@dataclass(frozen=True)
+class Layout:
+    """Where every named slot is: parameter rows, state columns, signal buffers, records."""
+
+    blocks: tuple[Block, ...]
+    param: dict[str, int]  # "block.slot" -> row in P
+    state: dict[str, int]  # "block.slot" -> column in S
+    signal: dict[str, int]  # signal -> column in the signal buffer
+    record: dict[str, int]  # recorded signal -> first column (two axes) in rec
+    n_param: int
+    n_state: int
+    python_block: int | None  # index in blocks of the block stepped from Python
+    prev: dict[str, int] = field(default_factory=dict)  # "X_prev" -> state column
+    quat_col: int = 8
+    n_rec_base: int = 12
+
+    def params(self, rate_limit: float, n_axes: int = 2) -> np.ndarray:
+        """The parameter rows ``(n_axes, n_param)`` from the blocks' values."""
+        p = np.zeros((n_axes, self.n_param))
+        p[:, self.param["frame.rate_limit"]] = rate_limit
+        for b in self.blocks:
+            if b.kernel is None:
+                continue
+            for i, name in enumerate(b.kernel.params):
+                p[:, self.param[f"{b.name}.{name}"]] = b.kernel.values[:, i]
+        return p
+
+    def arrays(self) -> list[np.ndarray]:
+        """The blocks' extra arrays, in kernel-argument order."""
+        return [np.ascontiguousarray(arr, dtype=float) for b in self.blocks if b.kernel for _, arr in b.kernel.arrays]
+
+
+def _kernel_inputs(b: Block) -> tuple[str, ...]:
+    return b.kernel.inputs if b.kernel is not None and b.kernel.inputs is not None else b.inputs
+
+
+def layout(blocks: tuple[Block, ...]) -> Layout:
+    """Lay out the named slots of a composition (frame slots first, then each block's)."""
+    param = {f"frame.{n}": i for i, n in enumerate(FRAME_PARAMS)}
+    state: dict[str, int] = {}
+    signal: dict[str, int] = {s: i for i, s in enumerate(FRAME_SIGNALS)}
+    py = [i for i, b in enumerate(blocks) if b.kernel is None]
+    if len(py) > 1:
+        raise ValueError(f"at most one block without a compiled face per loop, got {[blocks[i].name for i in py]}")
+    prev: dict[str, int] = {"drive_prev": -1}  # the frame keeps the last drive (drive-aware denoisers)
+    for b in blocks:
+        for s in _kernel_inputs(b) + b.inputs:
+            if s.endswith("_prev") and s not in prev:
+                prev[s] = -1
+        for s in b.outputs:
+            signal.setdefault(s, len(signal))
+        if b.kernel is None:
             continue
-        q = P[a, P_Q]
-        if q > 0.0:
-            y = q * math.floor(y / q + 0.5)
-        rng = P[a, P_RANGE]
-        if y > rng:
-            y = rng
-        elif y < -rng:
-            y = -rng
-        if not math.isfinite(y):
-            ok = False
-        ybuf[r, a] = y
-    return ok
+        for n in b.kernel.params:
+            param[f"{b.name}.{n}"] = len(param)
+        for n in b.kernel.states:
+            state[f"{b.name}.{n}"] = len(state)
+    for s in prev:
+        prev[s] = len(state)
+        state[f"prev.{s}"] = prev[s]
+    record, col = {}, 0
+    for s in RECORDED:
+        record[s] = col
+        col += 2
+    return Layout(
+        tuple(blocks),
+        param,
+        state,
+        signal,
+        record,
+        len(param),
+        len(state),
+        py[0] if py else None,
+        prev,
+        quat_col=col,
+        n_rec_base=col + 4,
+    )
 
 
-@nb.njit(cache=True, inline="always")
-def _act_one(r, k, sens, ctrl, P, S, cmd, base, yraw, yf, iv, rec, status):
-    g0 = iv[IV_TRUE]
-    q0 = iv[1]
-    nb_ = iv[2]
-    if status[r] >= 0:
-        for a in range(2):
-            ctrl[r, iv[3 + a]] = 0.0
-        return
-    bad = False
-    for a in range(2):
-        e = P[a, P_EGAIN] * (cmd[k, a] - yf[r, a])
-        x = S[r, a, S_INT] + P[a, P_KIT] * e
-        u = P[a, P_KP] * e + x
-        um = P[a, P_UMAX]
-        if u > um:
-            u = um
-        elif u < -um:
-            u = -um
-        if P[a, P_AW] > 0.0:
-            lo = -um - P[a, P_KP] * e
-            hi = um - P[a, P_KP] * e
-            if x > hi:
-                x = hi
-            elif x < lo:
-                x = lo
-        S[r, a, S_INT] = x
-        out = P[a, P_OUT] * u
-        S[r, a, S_U] = out
-        ctrl[r, iv[3 + a]] = out
-        wt = sens[r, g0 + 2 - a]  # true payload z (azimuth / cross-el), payload y (elevation)
-        rec[k, r, R_TRUE + a] = wt
-        rec[k, r, R_RAW + a] = yraw[r, a]
-        rec[k, r, R_FILT + a] = yf[r, a]
-        rec[k, r, R_OUT + a] = out
-        if not (math.isfinite(wt) and math.isfinite(yf[r, a])) or abs(wt) > P[a, P_RATE_LIMIT]:
-            bad = True
-    for j in range(4):
-        rec[k, r, R_QUAT + j] = sens[r, q0 + j]
-    for j in range(nb_):
-        ctrl[r, iv[5 + j]] = base[k, r, j]
-    # optional full record: the whole sensordata row after the base columns
-    nfull = rec.shape[2] - NREC_BASE
-    for j in range(nfull):
-        rec[k, r, NREC_BASE + j] = sens[r, j]
-    if bad:
-        status[r] = k
-        for a in range(2):
-            ctrl[r, iv[3 + a]] = 0.0
+# ------------------------------------------------------------------------ generation
+def _frame_expr(s: str, lay: Layout) -> str:
+    if s in lay.prev:
+        return f"S[r, a, {lay.prev[s]}]"
+    return {
+        "gyro_x": "sens[r, iv[IV_GYRO]]",
+        "gyro_y": "sens[r, iv[IV_GYRO] + 1]",
+        "gyro_z": "sens[r, iv[IV_GYRO] + 2]",
+        "w_true": "sens[r, iv[IV_TRUE] + 2 - a]",
+        "n_gyro": "gerr[k, r, a]",
+        "r": "cmd[k, a]",
+    }.get(s, f"sig[r, a, {lay.signal[s]}]")
 
 
-@nb.njit(cache=True)
-def sense(k, sens, P, S, gerr, iv, ybuf, status):
-    """Step 1 for all runs: gyro samples into ``ybuf`` (n_runs, 2); flags non-finite."""
-    for r in range(sens.shape[0]):
-        if status[r] < 0:
-            if not _sense_one(r, k, sens, P, S, gerr, iv, ybuf):
-                status[r] = k
+def _call(i: int, b: Block, lay: Layout, cur: dict[str, str], arr_names: list[str]) -> list[str]:
+    kf = b.kernel
+    p0 = min((lay.param[f"{b.name}.{n}"] for n in kf.params), default=0)
+    s0 = min((lay.state[f"{b.name}.{n}"] for n in kf.states), default=0)
+    ins = ", ".join(cur.get(s, _frame_expr(s, lay)) for s in _kernel_inputs(b))
+    arrs = "".join(f"{n}, " for n in arr_names)
+    outs = [f"v{i}_{o}" for o in b.outputs]
+    lhs = ", ".join(outs + (["ok"] if kf.checks_finite else []))
+    lines = [f"{lhs} = _b{i}(P, S, r, a, {p0}, {s0}, {arrs}{ins})"]
+    for o, v in zip(b.outputs, outs, strict=True):
+        cur[o] = v
+        lines.append(f"sig[r, a, {lay.signal[o]}] = {v}")
+    return lines
 
 
-@nb.njit(cache=True)
-def actuate(k, sens, ctrl, P, S, cmd, base, yraw, yf, iv, rec, status):
-    """Steps 3-5 for all runs, from the denoised feedback ``yf`` (n_runs, 2)."""
-    for r in range(sens.shape[0]):
-        _act_one(r, k, sens, ctrl, P, S, cmd, base, yraw, yf, iv, rec, status)
+def generate(lay: Layout) -> str:
+    """The Python source of the kernels of a composition (see the module docstring)."""
+    blocks = lay.blocks
+    imports, arr_args, arr_of = [], [], {}
+    for i, b in enumerate(blocks):
+        if b.kernel is None:
+            continue
+        imports.append(f"from {b.kernel.module} import {b.kernel.function} as _b{i}")
+        arr_of[i] = [f"A{i}_{n}" for n, _ in b.kernel.arrays]
+        arr_args += arr_of[i]
+    arr_sig = "".join(f", {a}" for a in arr_args)
+    sense = [i for i, b in enumerate(blocks) if b.kernel is not None and b.kernel.checks_finite]
+    split = lay.python_block
+    pre = [i for i in range(len(blocks)) if i not in sense and (split is None or i < split)]
+    post = [i for i in range(len(blocks)) if split is not None and i > split]
+
+    def axis_body(idx: list[int], cur: dict[str, str], indent: str, finish: bool) -> list[str]:
+        out = []
+        for i in idx:
+            out += [indent + ln for ln in _call(i, blocks[i], lay, cur, arr_of[i])]
+        if finish:
+            drive = cur.get("drive", f"sig[r, a, {lay.signal['drive']}]")
+            out.append(f"{indent}ctrl[r, iv[IV_MOTOR + a]] = {drive}")
+            for s, c in lay.prev.items():
+                out.append(f"{indent}S[r, a, {c}] = {cur.get(s[:-5], _frame_expr(s[:-5], lay))}")
+            wt = _frame_expr("w_true", lay)
+            out.append(f"{indent}wt = {wt}")
+            for s, c in lay.record.items():
+                v = "wt" if s == "w_true" else cur.get(s, _frame_expr(s, lay))
+                out.append(f"{indent}rec[k, r, {c} + a] = {v}")
+            yf = cur.get("yf", _frame_expr("yf", lay))
+            out.append(f"{indent}if not (math.isfinite(wt) and math.isfinite({yf})) or abs(wt) > P[a, 0]:")
+            out.append(f"{indent}    bad = True")
+        return out
+
+    def sense_part(indent: str) -> list[str]:
+        out = [f"{indent}good = True", f"{indent}for a in range(2):"]
+        cur: dict[str, str] = {}
+        for i in sense:
+            out += [indent + "    " + ln for ln in _call(i, blocks[i], lay, cur, arr_of[i])]
+            out.append(f"{indent}    if not ok:")
+            out.append(f"{indent}        good = False")
+        out += [
+            f"{indent}if not good:",
+            f"{indent}    status[r] = k",
+            f"{indent}    for a in range(2):",
+            f"{indent}        ctrl[r, iv[IV_MOTOR + a]] = 0.0",
+            f"{indent}    continue",
+        ]
+        return out
+
+    def finish_run(indent: str) -> list[str]:
+        return [
+            f"{indent}for j in range(4):",
+            f"{indent}    rec[k, r, {lay.quat_col} + j] = sens[r, iv[IV_QUAT] + j]",
+            f"{indent}for j in range(iv[IV_NBASE]):",
+            f"{indent}    ctrl[r, iv[IV_MOTOR + 2 + j]] = base[k, r, j]",
+            f"{indent}for j in range(rec.shape[2] - {lay.n_rec_base}):",
+            f"{indent}    rec[k, r, {lay.n_rec_base} + j] = sens[r, j]",
+            f"{indent}if bad:",
+            f"{indent}    status[r] = k",
+            f"{indent}    for a in range(2):",
+            f"{indent}        ctrl[r, iv[IV_MOTOR + a]] = 0.0",
+        ]
+
+    dead = [
+        "        if status[r] >= 0:",
+        "            for a in range(2):",
+        "                ctrl[r, iv[IV_MOTOR + a]] = 0.0",
+        "            continue",
+    ]
+    head = "(k, sens, ctrl, P, S, gerr, cmd, base, iv, sig, rec, status" + arr_sig + "):"
+    src = [
+        '"""Generated by sim.core.kernel from the blocks: ' + ", ".join(b.name for b in blocks) + '."""',
+        "import math",
+        "import numba as nb",
+        f"IV_GYRO, IV_QUAT, IV_TRUE, IV_NBASE, IV_MOTOR = {IV_GYRO}, {IV_QUAT}, {IV_TRUE}, {IV_NBASE}, {IV_MOTOR}",
+        *imports,
+        "",
+        "",
+    ]
+    if split is None:
+        src += ["@nb.njit(cache=True)", "def tick" + head, "    for r in range(sens.shape[0]):", *dead]
+        src += sense_part("        ")
+        src += ["        bad = False", "        for a in range(2):"]
+        src += axis_body(pre, {}, "            ", True)
+        src += finish_run("        ")
+    else:
+        src += ["@nb.njit(cache=True)", "def sense" + head, "    for r in range(sens.shape[0]):"]
+        src += ["        if status[r] >= 0:", "            continue"]
+        src += sense_part("        ")
+        if pre:
+            src += ["        for a in range(2):"] + axis_body(pre, {}, "            ", False)
+        src += ["", "", "@nb.njit(cache=True)", "def actuate" + head, "    for r in range(sens.shape[0]):", *dead]
+        src += ["        bad = False", "        for a in range(2):"]
+        src += axis_body(post, {}, "            ", True)
+        src += finish_run("        ")
+    return "\n".join(src) + "\n"
 
 
-@nb.njit(cache=True)
-def tick(k, sens, ctrl, P, S, gerr, cmd, base, DA, DB, DC, DD, iv, ybuf, fbuf, rec, status):
-    """One control tick for all runs with an LTI denoiser (state-space per axis).
+def _cache_dir() -> Path:
+    here = Path(__file__).resolve().parent / "_generated"
+    for d in (Path(os.environ["LOSIM_KERNEL_DIR"]) if "LOSIM_KERNEL_DIR" in os.environ else None, here):
+        if d is None:
+            continue
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            if os.access(d, os.W_OK):
+                return d
+        except OSError:
+            continue
+    d = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "losim" / "kernels"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
 
-    The denoiser of axis ``a``: ``y = DC[a] x + DD[a] [g, u_prev]``,
-    ``x <- DA[a] x + DB[a] [g, u_prev]`` (state in ``S[r, a, S_DEN:]``).
-    """
-    nd = DA.shape[1]
-    for r in range(sens.shape[0]):
-        if status[r] < 0:
-            if not _sense_one(r, k, sens, P, S, gerr, iv, ybuf):
-                status[r] = k
-        for a in range(2):
-            g = ybuf[r, a]
-            up = S[r, a, S_U]
-            y = DD[a, 0] * g + DD[a, 1] * up
-            for i in range(nd):
-                y += DC[a, i] * S[r, a, S_DEN + i]
-            if nd > 0:
-                for i in range(nd):
-                    acc = DB[a, i, 0] * g + DB[a, i, 1] * up
-                    for j in range(nd):
-                        acc += DA[a, i, j] * S[r, a, S_DEN + j]
-                    S[r, a, S_DEN + nd + i] = acc
-                for i in range(nd):
-                    S[r, a, S_DEN + i] = S[r, a, S_DEN + nd + i]
-            fbuf[r, a] = y
-        _act_one(r, k, sens, ctrl, P, S, cmd, base, ybuf, fbuf, iv, rec, status)
+
+_LOADED: dict[str, object] = {}
+
+
+def kernels(lay: Layout):
+    """The generated module of a layout (``tick``, or ``sense`` and ``actuate``)."""
+    src = generate(lay)
+    h = hashlib.sha256(src.encode()).hexdigest()[:16]
+    if h in _LOADED:
+        return _LOADED[h]
+    d = _cache_dir()
+    path = d / f"losim_kernel_{h}.py"
+    if not path.is_file() or path.read_text() != src:
+        tmp = d / f".{path.name}.{os.getpid()}.tmp"
+        tmp.write_text(src)
+        os.replace(tmp, path)  # atomic: two processes write the same text
+    name = f"losim_kernel_{h}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    _LOADED[h] = mod
+    return mod

@@ -130,17 +130,14 @@ def _no_base(scn) -> bool:
 def run_metrics(res: SimResult) -> list[dict]:
     """metrics.json content for every run of ``res`` (status, per-axis metrics)."""
     scn = res.built.scenario
-    from sim.core import kernel
-
     n = res.n_done
-    rec = res.rec[:n]
-    los = los_error_rad(rec[:, :, kernel.R_QUAT : kernel.R_QUAT + 4], res.cmd[:n], scn.control_hz)
+    los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
     mt = scn.metrics
     ok_len = n / scn.control_hz > mt.warmup_s + mt.window_s
     if ok_len:
         met = axis_metrics(
             los,
-            rec[:, :, kernel.R_TRUE : kernel.R_TRUE + 2],
+            res.signal("w_true")[:n],
             res.cmd[:n],
             res.gyro_err[:n],
             scn.control_hz,

@@ -129,6 +129,10 @@ class Scenario(StrictModel):
     command: CommandConfig = Field(default_factory=CommandConfig, description="Rate command.")
     metrics: MetricsConfig = Field(default_factory=MetricsConfig, description="Metrics.")
     output: OutputConfig = Field(default_factory=OutputConfig, description="Outputs.")
+    blocks: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="Optional loop blocks by name (e.g. `prefilter`), each with its own parameters.",
+    )
 
     @model_validator(mode="after")
     def _rates(self) -> Scenario:

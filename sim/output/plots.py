@@ -11,7 +11,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.signal  # noqa: E402
 
-from sim.core import kernel  # noqa: E402
 from sim.core.metrics import los_error_rad  # noqa: E402
 from sim.core.trace import AXES  # noqa: E402
 
@@ -26,7 +25,7 @@ def plot_psd(cr, path: Path) -> None:
     for den, run in cr.runs.items():
         res = run.result
         n = res.n_done
-        los = los_error_rad(res.rec[:n, :, kernel.R_QUAT : kernel.R_QUAT + 4], res.cmd[:n], fs) * 1e6
+        los = los_error_rad(res.quat[:n], res.cmd[:n], fs) * 1e6
         k0 = int(scn.metrics.warmup_s * fs)
         ok = res.status < 0
         if not ok.any() or n - k0 < 64:

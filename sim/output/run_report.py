@@ -29,11 +29,12 @@ _COLS = (
 
 def run_scenario(path: Path, sets: list[str], n_seeds: int = 1, full_record: bool = True):
     """Load, build and simulate; return ``(built, result, metrics list)``."""
-    from sim.core.runner import build, simulate
+    from sim.core.resolve import resolve
+    from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
-    built = build(scn, path)
+    built = resolve(scn, path)
     seeds = [scn.seed + i for i in range(n_seeds)]
     res = simulate(built, seeds, full_record=full_record)
     return built, res, run_metrics(res)

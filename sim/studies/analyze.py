@@ -94,11 +94,11 @@ def _pinned(path: Path, sets: list[str]) -> tuple[list[str], float]:
     noise model the quiet runs switch off).  Also returns the control rate."""
     import json
 
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
-    built = build(scn, path)
+    built = resolve(scn, path)
     g = ", ".join(f"{a}: {{kp: {lp.kp!r}, ki: {lp.ki!r}}}" for a, lp in built.loops.items())
     pins = ["controller.closed_loop=null", f"controller.gains={{{g}}}"]
     if scn.denoiser.params.get("from_gyro"):
@@ -133,8 +133,8 @@ def identify_loop(
     the phasors are least-squares fits over ``[settle_s, settle_s + record_s)``.  The loop
     is broken at the error: ``L = Y_f / (R - Y_f)`` from the recorded denoised feedback.
     """
-    from sim.core import kernel
-    from sim.core.runner import build, simulate
+    from sim.core.resolve import resolve
+    from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
 
     pins, fc = _pinned(path, sets)
@@ -143,7 +143,7 @@ def identify_loop(
     pairs = [(ax, float(f)) for ax in AXES for f in sets_ax[ax]]
     cmd = _sines_yaml("command.sines", pairs, amp_dps)
     scn = load_scenario(path, sets + pins + QUIET + [cmd, f"duration_s={settle_s + record_s}"])
-    built = build(scn, path)
+    built = resolve(scn, path)
     res = simulate(built, [scn.seed])
     k0 = int(round(settle_s * fc))
     t = np.arange(res.cmd.shape[0])[k0:] / fc
@@ -151,8 +151,8 @@ def identify_loop(
     for a, axis in enumerate(AXES):
         fr = sets_ax[axis]
         r = _phasors(res.cmd[k0:, a], t, fr)
-        yf = _phasors(res.rec[k0:, 0, kernel.R_FILT + a], t, fr)
-        y = _phasors(res.rec[k0:, 0, kernel.R_TRUE + a], t, fr)
+        yf = _phasors(res.signal("yf")[k0:, 0, a], t, fr)
+        y = _phasors(res.signal("w_true")[k0:, 0, a], t, fr)
         loop_h[axis] = yf / (r - yf)
         cl_h[axis] = y / r
         figs[axis] = {**margins_from_response(fr, loop_h[axis]), **bandwidth_from_response(fr, cl_h[axis])}
@@ -229,8 +229,8 @@ def measure_isolation(
     base rate, over ``[settle_s, settle_s + record_s)``.  Coulomb friction is off unless
     ``coulomb``.
     """
-    from sim.core import kernel
-    from sim.core.runner import build, simulate
+    from sim.core.resolve import resolve
+    from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
 
     pins, fc = _pinned(path, sets)
@@ -244,10 +244,10 @@ def measure_isolation(
     for b in inputs:
         sines = _sines_yaml("disturbance.base_rate.sines", [(b[2:], float(f)) for f in freqs], amp_dps)
         scn = load_scenario(path, sets + pins + quiet + [sines, f"duration_s={settle_s + record_s}"])
-        res = simulate(build(scn, path), [scn.seed])
+        res = simulate(resolve(scn, path), [scn.seed])
         t = np.arange(res.cmd.shape[0])[k0:] / fc
         for a, axis in enumerate(AXES):
-            y = _phasors(res.rec[k0:, 0, kernel.R_TRUE + a], t, freqs)
+            y = _phasors(res.signal("w_true")[k0:, 0, a], t, freqs)
             # the base rate is amp sin(2 pi f t) at the ticks: its phasor is amp
             out[axis][b] = (freqs, y / amp)
     return out
@@ -278,11 +278,11 @@ class AnalyzeResult:
 
 def analyze(path: Path, sets: list[str], *, simulate_checks: bool = True) -> AnalyzeResult:
     """Run the analysis of ``path`` with ``--set`` overrides ``sets`` (see module docstring)."""
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
-    built = build(scn, path)
+    built = resolve(scn, path)
     fc = scn.control_hz
     cps = base_couplings(scn.gimbal, built.motors, scn.physics_hz)
     f_iso = np.geomspace(0.05, 0.499 * fc, 800)

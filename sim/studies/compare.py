@@ -23,8 +23,9 @@ import numpy as np
 
 from filters.base import LTIDenoiser
 from models.base.errors import ScenarioError
+from sim.core.resolve import Resolved, resolve
 from sim.core.results import run_metrics, write_json
-from sim.core.runner import Built, SimResult, build, simulate
+from sim.core.runner import SimResult, simulate
 from sim.core.scenario import Scenario, load_scenario
 from sim.core.trace import AXES
 from sim.studies.stats import mean_ci
@@ -41,7 +42,7 @@ METRICS = (
 )
 
 
-def pinned_gains(built: Built) -> list[str]:
+def pinned_gains(built: Resolved) -> list[str]:
     """``--set`` overrides that pin the PI gains of ``built`` (design once, apply to all)."""
     g = ", ".join(f"{a}: {{kp: {lp.kp!r}, ki: {lp.ki!r}}}" for a, lp in built.loops.items())
     return ["controller.closed_loop=null", f"controller.gains={{{g}}}"]
@@ -52,7 +53,7 @@ class DenoiserRun:
     """One denoiser's batch: its build, raw result, per-seed metrics and loop figures."""
 
     name: str
-    built: Built
+    built: Resolved
     result: SimResult
     metrics: list[dict]
     loop: dict[str, dict] = field(default_factory=dict)
@@ -79,7 +80,7 @@ def _parse_denoiser(spec: str) -> tuple[str, list[str]]:
     return name.strip(), [f"denoiser.params.{p}" for p in params if p]
 
 
-def _loop_figures(run: Built, seeds: list[int]) -> dict[str, dict]:
+def _loop_figures(run: Resolved, seeds: list[int]) -> dict[str, dict]:
     """Phase margin, gain margin, bandwidth and crossover per axis: from the linear model
     with the denoiser's transfer function (LTI denoisers), or with its describing function
     identified by sine sweeps in the simulator (``sim.studies.identify``, non-LTI ones)."""
@@ -122,7 +123,7 @@ def run_compare(
     """
     sets = list(sets or [])
     scn0 = load_scenario(path, sets)
-    base = build(scn0, path)
+    base = resolve(scn0, path)
     pins = pinned_gains(base)
     seeds = [scn0.seed + i for i in range(n_seeds)]
     runs: dict[str, DenoiserRun] = {}
@@ -130,7 +131,7 @@ def run_compare(
         name, psets = _parse_denoiser(spec)
         key = spec
         scn = load_scenario(path, sets + pins + [f"denoiser.name={name}", "denoiser.params={}"] + psets)
-        built = build(scn, path)
+        built = resolve(scn, path)
         cb = (lambda k, n, _n=key: progress(_n, k, n)) if progress else None
         res = simulate(built, seeds, full_record=full_record, progress=cb)
         runs[key] = DenoiserRun(key, built, res, run_metrics(res), _loop_figures(built, seeds))

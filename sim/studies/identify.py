@@ -15,13 +15,13 @@ margins and the bandwidth follow as for an LTI loop.  For an LTI denoiser the id
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
 from controllers.linear_loop import freq_resp
-from sim.core import kernel
-from sim.core.runner import Built, build, simulate
+from filters.simple import NoneDenoiser
+from sim.core.resolve import Resolved, resolve
+from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
 
@@ -59,7 +59,7 @@ def margins_from_loop(f_hz: np.ndarray, loop: np.ndarray) -> dict[str, float]:
 
 
 def identify_denoiser(
-    built: Built,
+    built: Resolved,
     seeds: list[int],
     amp_dps: float = 0.5,
     duration_s: float = 6.0,
@@ -87,7 +87,7 @@ def identify_denoiser(
 
     data = apply_overrides(base, sets, path)
     s2 = validate(data, path)
-    b2 = build(s2, path)
+    b2 = resolve(s2, path)
     res = simulate(b2, seeds)
     k0 = int(settle_s * scn.control_hz)
     n = res.n_done
@@ -96,17 +96,17 @@ def identify_denoiser(
     out = {}
     dense = np.logspace(math.log10(freqs[0]), math.log10(freqs[-1]), 2000)
     for a, axis in enumerate(AXES):
-        raw = _phasors(res.rec[k0:n, ok, kernel.R_RAW + a], t, freqs).mean(axis=1)
-        flt = _phasors(res.rec[k0:n, ok, kernel.R_FILT + a], t, freqs).mean(axis=1)
+        raw = _phasors(res.signal("g")[k0:n, ok, a], t, freqs).mean(axis=1)
+        flt = _phasors(res.signal("yf")[k0:n, ok, a], t, freqs).mean(axis=1)
         d = flt / raw
         mag_db = np.interp(np.log(dense), np.log(freqs), 20 * np.log10(np.abs(d)))
         ph = np.interp(np.log(dense), np.log(freqs), np.unwrap(np.angle(d)))
         d_dense = 10 ** (mag_db / 20) * np.exp(1j * ph)
-        loop0 = replace(b2.loops[axis], denoiser=None)
+        loop0 = b2.with_denoiser(NoneDenoiser(NoneDenoiser.Params(), scn.control_hz)).loops[axis]
         l_dense = freq_resp(loop0.open_loop(), 2 * np.pi * dense) * d_dense
         fig = margins_from_loop(dense, l_dense)
-        p_true, _ = loop0._parts()
-        k = loop0.comp * loop0.k_vs * loop0.amp_gain()
+        p_true = loop0.plant_d()[0, 0]
+        k = loop0.egain * loop0.amp_gain()
         c = freq_resp(loop0.pi_ss(), 2 * np.pi * dense)
         tcl = freq_resp(p_true, 2 * np.pi * dense) * k * c / (1 + l_dense)
         mag = np.abs(tcl)
@@ -120,4 +120,4 @@ def identify_denoiser(
 def identify_scenario(path, sets: list[str], seeds: list[int]) -> dict[str, dict]:
     """Convenience: load, build and identify (used by tests and the compare report)."""
     scn = load_scenario(path, sets)
-    return identify_denoiser(build(scn, path), seeds)
+    return identify_denoiser(resolve(scn, path), seeds)

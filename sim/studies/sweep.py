@@ -119,8 +119,9 @@ def points(cfg: SweepConfig) -> list[Point]:
 
 def run_point(scenario: str, fixed: list[str], point: Point, n_seeds: int) -> list[dict]:
     """Run one point (a batch of seeds) and return its rows (one per axis)."""
+    from sim.core.resolve import resolve
     from sim.core.results import run_metrics
-    from sim.core.runner import build, simulate
+    from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
     from sim.studies.stats import mean_ci
 
@@ -128,7 +129,7 @@ def run_point(scenario: str, fixed: list[str], point: Point, n_seeds: int) -> li
     sets = fixed + list(point.overrides) + [f"denoiser.name={name}"] + [f"denoiser.params.{p}" for p in params]
     sets.append("output.recording=false")
     scn = load_scenario(scenario, sets)
-    built = build(scn, scenario)
+    built = resolve(scn, scenario)
     res = simulate(built, [scn.seed + i for i in range(n_seeds)])
     mets = run_metrics(res)
     rows = []

@@ -29,21 +29,22 @@ def _same_gains(scenario: Path, base: list[str]) -> list[str]:
     """Overrides that pin the PI gains designed for the scenario as it is, so that a run
     with another denoiser times the same loop plus the filter (the filter's lag may make
     the closed-loop spec itself infeasible)."""
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
     from sim.studies.compare import pinned_gains
 
-    return pinned_gains(build(load_scenario(scenario, base), scenario))
+    return pinned_gains(resolve(load_scenario(scenario, base), scenario))
 
 
 def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: int) -> dict:
     """Wall times of one run of ``scenario`` with ``denoiser`` and of the bare loop."""
-    from sim.core.runner import build, simulate
+    from sim.core.resolve import resolve
+    from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
 
     base = [f"duration_s={duration_s}", "output.recording=false"]
     scn = load_scenario(scenario, base + _same_gains(scenario, base) + [f"denoiser.name={denoiser}"])
-    built = build(scn, scenario)
+    built = resolve(scn, scenario)
     simulate(built, [scn.seed])  # compile / warm caches
     n_steps = scn.n_ticks * scn.n_sub
     loop, bare = [], []
@@ -83,14 +84,15 @@ def measure_batch(
 ) -> dict:
     """Throughput of an ``n_runs``-seed batch (gimbal-steps per second) against a bare
     single ``mj_step`` loop of the same model, measured in the same call."""
-    from sim.core.runner import build, simulate
+    from sim.core.resolve import resolve
+    from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
     from sim.studies.compare import _parse_denoiser
 
     base = [f"duration_s={duration_s}", "output.recording=false"]
     name, psets = _parse_denoiser(denoiser)
     scn = load_scenario(scenario, base + _same_gains(scenario, base) + [f"denoiser.name={name}"] + psets)
-    built = build(scn, scenario)
+    built = resolve(scn, scenario)
     seeds = [scn.seed + i for i in range(n_runs)]
     simulate(built, seeds[:2], nthread=nthread)  # compile
     n_steps = scn.n_ticks * scn.n_sub
@@ -140,29 +142,33 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
 
     from filters.base import LTIDenoiser
     from sim.core import kernel
-    from sim.core.runner import SENSOR_OFFSETS, _params, build
+    from sim.core.resolve import SENSOR_OFFSETS, resolve
     from sim.core.scenario import load_scenario
     from sim.studies.compare import _parse_denoiser
 
     def kernel_time(built, den, n):
+        built = built.with_denoiser(den)
+        lay = built.layout
         m = built.model
         sens = np.zeros((n, m.nsensordata))
         sens[:, SENSOR_OFFSETS["payload_quat"]] = 1.0
         ctrl = np.zeros((n, m.nu))
-        p = _params(built)
-        da, db, dc, dd = den.state_space()
-        nd = da.shape[1]
-        s = np.zeros((n, 2, kernel.S_DEN + 2 * nd))
+        p = lay.params(1e9)
+        s = np.zeros((n, 2, lay.n_state))
         rng = np.random.default_rng(0)
         gerr = rng.standard_normal((n_ticks, n, 2)) * 0.01
         cmd = np.zeros((n_ticks, 2))
         base = np.zeros((n_ticks, n, 6))
-        iv = np.array([0, SENSOR_OFFSETS["payload_quat"], 6, 6, 7, 0, 1, 2, 3, 4, 5, 3], dtype=np.int64)
-        rec = np.zeros((n_ticks, n, kernel.NREC_BASE))
+        iv = np.zeros(kernel.IV_MOTOR + 8, dtype=np.int64)
+        iv[kernel.IV_QUAT] = SENSOR_OFFSETS["payload_quat"]
+        iv[kernel.IV_TRUE] = 3
+        iv[kernel.IV_NBASE] = 6
+        iv[kernel.IV_MOTOR :] = [6, 7, 0, 1, 2, 3, 4, 5]
+        rec = np.zeros((n_ticks, n, lay.n_rec_base))
         st = np.full(n, -1, dtype=np.int64)
-        yb, fb = np.zeros((n, 2)), np.zeros((n, 2))
-        args = (sens, ctrl, p, s, gerr, cmd, base, da, db, dc, dd, iv, yb, fb, rec, st)
-        tick = kernel.compiled(kernel.tick, 0, *args)
+        sig = np.zeros((n, 2, len(lay.signal)))
+        args = (sens, ctrl, p, s, gerr, cmd, base, iv, sig, rec, st, *lay.arrays())
+        tick = kernel.compiled(kernel.kernels(lay).tick, 0, *args)
         best = float("inf")
         for _ in range(3):
             t0 = time.perf_counter()
@@ -176,12 +182,12 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
     pins = _same_gains(scenario, base_sets)
     for spec in denoisers:
         name, psets = _parse_denoiser(spec)
-        built = build(load_scenario(scenario, base_sets + pins + [f"denoiser.name={name}"] + psets), scenario)
+        built = resolve(load_scenario(scenario, base_sets + pins + [f"denoiser.name={name}"] + psets), scenario)
         row = {"denoiser": spec}
         for n in (64, 1):
             den = built.new_denoiser()
             if isinstance(den, LTIDenoiser):
-                none = build(load_scenario(scenario, base_sets + pins + ["denoiser.name=none"]), scenario)
+                none = resolve(load_scenario(scenario, base_sets + pins + ["denoiser.name=none"]), scenario)
                 dt = kernel_time(built, den, n) - kernel_time(none, none.new_denoiser(), n)
                 row["path"] = "compiled kernel"
             else:

@@ -144,10 +144,10 @@ def parse_denoisers(specs: list[str]) -> list[DenoiserSpec]:
 
 def nominal_plant() -> ColoredPlantParams:
     """The seed loop's elevation axis (``scenarios/paper_rate_noise.yaml``), voltage amplifier."""
-    from sim.core.runner import build
+    from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
-    built = build(load_scenario(PAPER_SCENARIO, []), PAPER_SCENARIO)
+    built = resolve(load_scenario(PAPER_SCENARIO, []), PAPER_SCENARIO)
     lp = built.loops["elevation"]
     return ColoredPlantParams.from_loop_parts(lp.plant, lp.motor, lp.amplifier)
 

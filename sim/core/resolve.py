@@ -1,0 +1,259 @@
+"""Resolve a scenario once: ``resolve(scenario, file) -> Resolved``.
+
+Everything downstream (simulation, metrics, predictions, compare, analyze, identify,
+bench, sweep, recording) takes the :class:`Resolved`: presets merged, paths absolute,
+rates and windows in ticks (one rule: :attr:`sim.core.scenario.Scenario.n_ticks`), plants,
+motors, the gyro signal path, amplifier limits, the designed (or given) gains, the loop's
+blocks (``controllers.blocks``) and their kernel layout, and the denoiser factory.
+Variants are :meth:`Resolved.replace` (never YAML strings).  It is frozen and picklable
+(the compiled MuJoCo model is rebuilt from the XML after unpickling).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from dataclasses import replace as _replace
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+from pydantic import ValidationError
+
+from controllers.blocks.amplifier import amplifier_block
+from controllers.blocks.base import Block
+from controllers.blocks.denoiser import denoiser_block
+from controllers.blocks.gyro_path import gyro_block
+from controllers.blocks.pi import pi_block
+from controllers.blocks.registry import optional_blocks
+from controllers.linear_loop import AxisLoop, LoopReport
+from controllers.pi import DesignError, check_design, design_pi
+from filters.base import Denoiser
+from filters.kalman_colored import PlantContext
+from filters.registry import DenoiserSpecError, make_denoiser
+from models.base.axes import AXES
+from models.base.errors import ScenarioError
+from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
+from models.gyro import GyroConfig, GyroSignal, gyro_signal, resolve_gyro
+from models.motor import resolve_motor
+from sim.core import kernel
+from sim.core.scenario import Scenario
+
+__all__ = ["Resolved", "resolve", "SENSOR_OFFSETS", "N_SENSOR"]
+
+SENSOR_OFFSETS: dict[str, int] = {}
+_o = 0
+for _name, _size in SENSOR_LAYOUT:
+    SENSOR_OFFSETS[_name] = _o
+    _o += _size
+N_SENSOR = _o
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """Everything a scenario resolves to before any run (see the module docstring)."""
+
+    scenario: Scenario
+    file: Path | None
+    xml: str
+    motors: dict[str, MotorParams]
+    plants: dict[str, AxisPlant]
+    loops: dict[str, AxisLoop]
+    reports: dict[str, LoopReport]
+    gyro: GyroConfig
+    signal: GyroSignal
+    amp_limits: dict[str, float]
+    blocks: tuple[Block, ...] = field(default=())
+
+    @cached_property
+    def model(self) -> mujoco.MjModel:
+        """The compiled MuJoCo model (from :attr:`xml`)."""
+        return mujoco.MjModel.from_xml_string(self.xml)
+
+    @cached_property
+    def layout(self) -> kernel.Layout:
+        """The kernel layout of :attr:`blocks`."""
+        return kernel.layout(self.blocks)
+
+    def __getstate__(self) -> dict:
+        d = dict(self.__dict__)
+        d.pop("model", None)
+        d.pop("layout", None)
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+
+    def replace(self, **changes) -> Resolved:
+        """A variant (``dataclasses.replace``; cached model and layout recomputed)."""
+        return _replace(self, **changes)
+
+    @property
+    def n_ticks(self) -> int:
+        """Control ticks in the run."""
+        return self.scenario.n_ticks
+
+    @property
+    def plant_context(self) -> PlantContext:
+        """What a plant-aware denoiser needs of the loop (``filters.kalman_colored``)."""
+        amp = self.scenario.motor.amplifier.mode
+        return PlantContext(self.plants, self.motors, amp, float(self.scenario.physics_hz), self.signal)
+
+    def new_denoiser(self) -> Denoiser:
+        """A fresh denoiser of the scenario's kind at the control rate."""
+        try:
+            return make_denoiser(
+                self.scenario.denoiser, self.scenario.control_hz, gyro=self.gyro, plant=self.plant_context
+            )
+        except DenoiserSpecError as exc:
+            raise ScenarioError(self.file, exc.key, str(exc)) from None
+
+    def with_denoiser(self, den: Denoiser) -> Resolved:
+        """The same loop with another denoiser instance in the denoiser block (gains kept)."""
+        blk = denoiser_block(den, self.scenario.control_hz)
+        blocks = tuple(blk if b.name == "denoiser" else b for b in self.blocks)
+        loops = {a: _replace(lp, blocks=blocks) for a, lp in self.loops.items()}
+        return self.replace(blocks=blocks, loops=loops)
+
+
+def _motor_params(scn: Scenario, file: Path | None) -> tuple[dict[str, MotorParams], dict[str, float]]:
+    motors, peaks = {}, {}
+    for axis in AXES:
+        cfg = resolve_motor(getattr(scn.motor, axis), f"motor.{axis}", file)
+        motors[axis] = MotorParams(
+            resistance_ohm=cfg.resistance_ohm,
+            inductance_h=cfg.inductance_h or 0.0,
+            torque_constant_nm_per_a=cfg.torque_constant_nm_per_a,
+            back_emf_v_s_per_rad=cfg.back_emf_v_s_per_rad,
+            rotor_inertia_kgm2=cfg.rotor_inertia_kgm2 or 0.0,
+        )
+        peaks[axis] = cfg.peak_current_a or math.inf
+    return motors, peaks
+
+
+def resolve(scn: Scenario, file: str | Path | None = None) -> Resolved:
+    """Resolve presets, build the MJCF, design (or take) the gains, check the spec.
+
+    Raises :class:`ScenarioError` (file and key named) for anything the scenario cannot do.
+    """
+    file = Path(file) if file is not None else None
+    gyro = resolve_gyro(scn.gyro, file)
+    motors, peaks = _motor_params(scn, file)
+    amp = scn.motor.amplifier
+    signal = gyro_signal(gyro, scn.control_hz)
+    if scn.gimbal.model_file:
+        base = file.parent if file is not None else Path.cwd()
+        mpath = (base / scn.gimbal.model_file).resolve()
+        if not mpath.is_file():
+            raise ScenarioError(file, "gimbal.model_file", f"no such MJCF file: {mpath}")
+        xml = mpath.read_text()
+    else:
+        cur_lim = amp.current_limit_a or min(peaks.values())
+        if amp.mode == "current" and not math.isfinite(cur_lim):
+            raise ScenarioError(
+                file,
+                "motor.amplifier.current_limit_a",
+                "required for a current amplifier (no motor peak current known)",
+            )
+        xml = build_mjcf(
+            scn.gimbal,
+            motors,
+            physics_hz=scn.physics_hz,
+            amplifier_mode=amp.mode,
+            supply_v=amp.supply_v,
+            current_limit_a=cur_lim if amp.mode == "current" else None,
+            gyro_latency_s=gyro.latency_s,
+        )
+    try:
+        model = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        raise ScenarioError(file, "gimbal.model_file", f"MJCF does not compile: {exc}") from None
+    if model.nsensordata != N_SENSOR:
+        raise ScenarioError(file, "gimbal.model_file", f"the model must have the sensors {SENSOR_LAYOUT}")
+    plants = axis_plants(scn.gimbal, motors)
+    try:
+        den = make_denoiser(
+            scn.denoiser,
+            scn.control_hz,
+            gyro=gyro,
+            plant=PlantContext(plants, motors, amp.mode, scn.physics_hz, signal),
+        )
+    except DenoiserSpecError as exc:
+        raise ScenarioError(file, exc.key, str(exc)) from None
+    ctl = scn.controller
+    limits = {}
+    for axis in AXES:
+        if amp.mode == "voltage":
+            limits[axis] = amp.supply_v / ctl.k_pwm
+        else:  # the same limit the MJCF's ctrlrange clamps at (build_mjcf)
+            limits[axis] = (amp.current_limit_a or min(peaks.values())) / ctl.k_pwm
+    gain = [ctl.k_pwm * (motors[a].k if amp.mode == "current" else 1.0) for a in AXES]
+    egain = [(1.0 / plants[a].sensor_gain) * ctl.k_vs for a in AXES]  # comp K_VS, as the design
+    umax = [limits[a] for a in AXES]
+    aw = ctl.anti_windup == "clamp"
+    if ctl.closed_loop is None:
+        kp0 = [ctl.gains[a].kp for a in AXES]
+        ki0 = [ctl.gains[a].ki for a in AXES]
+    else:
+        kp0 = ki0 = [0.0, 0.0]
+    optional = _optional_blocks(scn, file)
+    front = (gyro_block(signal, scn.control_hz), denoiser_block(den, scn.control_hz))
+    back = (amplifier_block(gain, scn.control_hz),)
+
+    def blocks_with(kp: list[float], ki: list[float]) -> tuple[Block, ...]:
+        return (*front, *optional, pi_block(egain, kp, ki, umax, aw, scn.control_hz), *back)
+
+    def loop_of(i: int, axis: str, blocks: tuple[Block, ...]) -> AxisLoop:
+        return AxisLoop(plants[axis], motors[axis], amp.mode, scn.control_hz, gyro.latency_s, blocks, i)
+
+    blocks = blocks_with(kp0, ki0)
+    kp, ki = list(kp0), list(ki0)
+    if ctl.closed_loop is not None:
+        spec = ctl.closed_loop
+        if spec.natural_hz > scn.control_hz / 10:
+            raise ScenarioError(
+                file,
+                "controller.closed_loop.natural_hz",
+                f"{spec.natural_hz:g} Hz needs control_hz >= {10 * spec.natural_hz:g} "
+                f"(10x the loop frequency); control_hz is {scn.control_hz:g}",
+            )
+        for i, axis in enumerate(AXES):
+            kp[i], ki[i] = design_pi(loop_of(i, axis, blocks), spec)
+        blocks = blocks_with(kp, ki)
+    loops, reports = {}, {}
+    for i, axis in enumerate(AXES):
+        loop = loop_of(i, axis, blocks)
+        if ctl.closed_loop is not None:
+            try:
+                reports[axis] = check_design(loop, ctl.closed_loop, axis)
+            except DesignError as exc:
+                raise ScenarioError(file, "controller.closed_loop", str(exc).split(": ", 1)[1]) from None
+        else:
+            reports[axis] = loop.report()
+        loops[axis] = loop
+    out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
+    out.__dict__["model"] = model  # compiled once, above
+    return out
+
+
+def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
+    """The optional blocks the scenario switches on (``blocks.<name>``), in registry order."""
+    out = []
+    try:
+        registry = optional_blocks()
+    except ValueError as exc:
+        raise ScenarioError(file, "blocks", str(exc)) from None
+    for name, params in (scn.blocks or {}).items():
+        entry = registry.get(name)
+        if entry is None:
+            known = ", ".join(sorted(registry)) or "none"
+            raise ScenarioError(file, f"blocks.{name}", f"unknown block; known: {known}")
+        try:
+            out.append(entry.build(params, scn))
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            loc = ".".join(str(x) for x in err["loc"])
+            raise ScenarioError(file, f"blocks.{name}.{loc}", err["msg"]) from None
+        except ValueError as exc:
+            raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
+    return tuple(out)
