@@ -1,6 +1,6 @@
 """The Denoiser protocol and the linear time-invariant base class.
 
-A denoiser sits between the gyro and the PI (GUIDE §3).  Arrays are ``(n_runs, n_axes)``
+A denoiser sits between the gyro and the PI (docs/conventions.md §8).  Arrays are ``(n_runs, n_axes)``
 per sample; ``process`` takes ``(n_samples, n_runs, n_axes)``.  A causal denoiser's
 ``process`` equals stepping it sample by sample.  A denoiser whose ``needs_input`` is true
 also receives ``u``, the amplifier output of the previous tick (the known motor drive).

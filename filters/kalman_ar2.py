@@ -31,7 +31,7 @@ Two forms (``steady_state``):
   ``engine="filterpy"`` runs :class:`filterpy.kalman.KalmanFilter` itself (the offline
   reference; ``predict(); update(z)`` per sample).
 
-Units: parameters are in deg/s (GUIDE §5); the loop passes rad/s, so they are converted
+Units: parameters are in deg/s (docs/conventions.md §1); the loop passes rad/s, so they are converted
 once in the constructor.  The AR model is tied to the rate it was identified at: it must
 equal the loop's rate (``model_sample_hz`` refuses a mismatch; :func:`kalman_ar2_from_ar`
 refuses an :class:`models.gyro.ARNoise` of another rate, e.g. the 250 Hz ``seed_gyro``

@@ -2,7 +2,7 @@
 
 The seed's wavelet denoiser (§5, :mod:`filters.wavelet`) transforms the whole record: it
 reads the future and cannot run in a feedback loop, and recomputing ``pywt`` on a window at
-every sample costs about 270 µs (GUIDE §6).  This is its causal counterpart: an
+every sample costs about 270 µs (docs/conventions.md §10).  This is its causal counterpart: an
 undecimated ("a trous") filter bank updated once per sample, with the seed's soft
 thresholding of the detail bands.
 

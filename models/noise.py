@@ -10,7 +10,7 @@ in time has the same law as forward, so the record is exact; and the noise at a 
 instant does not depend on how much history before ``t = 0`` a caller asks for (latency,
 start-up calibration) nor on how long the record runs.
 
-Conventions (IEEE Std 952-1997, Annex C; the GUIDE, section 5):
+Conventions (IEEE Std 952-1997, Annex C; docs/conventions.md §2):
 
 * ``ND`` is the one-sided density of white rate noise.  Its two-sided PSD is
   ``N^2 = ND^2 / 2``, so its Allan deviation is ``N / sqrt(tau) = ND / sqrt(2 tau)``,

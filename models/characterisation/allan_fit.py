@@ -10,13 +10,13 @@ of independent terms, each a power of ``tau``::
               + R^2 tau^2 / 2          rate ramp
 
 i.e. ``AVAR = sum_k c_k tau^s_k`` with ``s = (-2, -1, 0, 1, 2)`` and every ``c_k >= 0``.
-Conventions as in the GUIDE, section 5: ND is the one-sided density of the white rate
+Conventions as in docs/conventions.md §2: ND is the one-sided density of the white rate
 noise, so its Allan deviation is ``ND / sqrt(2 tau)`` and ``ARW = 60 ND / sqrt(2)``
 deg/sqrt(h); B is the IEEE bias instability, whose flicker floor of the Allan deviation is
 ``0.664 B`` (``sqrt(2 ln 2 / pi) = 0.6643``).
 
 Estimator: the overlapping Allan deviation of :func:`allantools.oadev` on the rate record
-(``data_type="freq"``, the trap of the GUIDE).  Several records (rest segments of one
+(``data_type="freq"``, the trap of docs/conventions.md §2).  Several records (rest segments of one
 recording) are pooled by weighting each segment's Allan variance with its number of terms.
 
 Fit: the coefficients ``c_k`` minimise the chi^2-weighted squares
@@ -161,7 +161,7 @@ def allan_curve(
     Notes
     -----
     allantools reads phase data unless told otherwise; a rate record is frequency data,
-    hence ``data_type="freq"`` (GUIDE section 5).
+    hence ``data_type="freq"`` (docs/conventions.md §2).
     """
     recs = (
         [np.asarray(records, dtype=float)]

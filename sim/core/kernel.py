@@ -1,7 +1,7 @@
 """The compiled per-tick work of the loop: gyro -> denoiser -> PI -> amplifier.
 
 One call of :func:`tick` does, for every run ``r`` and axis ``a`` of the batch (arrays of
-shape ``(n_runs, n_axes)``), in this fixed order (GUIDE §1; the linear model in
+shape ``(n_runs, n_axes)``), in this fixed order (docs/conventions.md §6; the linear model in
 ``controllers.linear_loop`` states the same semantics):
 
 1. sample the gyro: ``w = M @ sensordata[gyro]`` (scale factor and misalignment; the

@@ -1,6 +1,6 @@
 """LOS metrics of a closed-loop run (vectorised over runs and axes).
 
-The LOS error is resolved in the payload frame (GUIDE §5): with ``R0`` the payload's
+The LOS error is resolved in the payload frame (docs/conventions.md §4): with ``R0`` the payload's
 orientation at ``t = 0`` and ``v = R0^T R(t) e_x`` the current LOS in that frame,
 
     cross-elevation ("azimuth") = atan2(v_y, v_x),   elevation = atan2(-v_z, hypot(v_x, v_y))

@@ -1,6 +1,6 @@
 """Build a scenario into a MuJoCo batch and run the closed loop (one code path for 1..N runs).
 
-Order within a control tick (GUIDE §1, written once; ``sim.core.kernel`` implements it):
+Order within a control tick (docs/conventions.md §6; ``sim.core.kernel`` implements it):
 sample gyro -> denoise -> control law -> hold voltage -> advance physics.  The physics is a
 persistent ``mujoco.batch.Batch`` stepped ``n_sub`` substeps per tick with
 ``stage=mjSTAGE_VEL``, so the sensor data read at tick ``k`` are current at ``t_k``

@@ -5,7 +5,7 @@ object is refused), overridden by ``--set a.b.c=value`` pairs (the value is pars
 so ``--set gyro.bias_dps=[0.1,0]`` works), then validated by :class:`Scenario`: unknown
 keys, wrong types, negative or non-finite values, rates that are not integer multiples are
 refused with a :class:`models.base.errors.ScenarioError` naming the file and the dotted key.
-Units are in key names (GUIDE §5); SI inside.
+Units are in key names (docs/conventions.md §1); SI inside.
 """
 
 from __future__ import annotations

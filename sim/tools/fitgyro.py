@@ -14,7 +14,7 @@
 * ``<name>_psd.png`` (Welch PSD, fitted model, AR model) and ``<name>_allan.png`` (Allan
   deviation with its 95 % intervals and the fitted slopes).
 
-``name`` is ``<file stem>_<column>``.  Conventions: GUIDE section 5 and
+``name`` is ``<file stem>_<column>``.  Conventions: docs/conventions.md §2 and
 :mod:`models.characterisation.allan_fit`.  What the file's layout means:
 
 * comment lines start with ``#`` and are kept as provenance; the first other line names
