@@ -158,7 +158,7 @@ PAIRS = [(c, cmd) for c in CASES for cmd in c.commands]
 
 def _env(home: Path) -> dict[str, str]:
     env = dict(os.environ)
-    # rerun writes analytics to the home folder on first use (GUIDE §6)
+    # rerun writes analytics to the home folder on first use (docs/conventions.md §10)
     env.update(XDG_CONFIG_HOME=str(home / "config"), XDG_DATA_HOME=str(home / "data"), COLUMNS="200")
     return env
 

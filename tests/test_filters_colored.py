@@ -360,7 +360,7 @@ def test_it_runs_in_the_mujoco_loop_with_the_drive() -> None:
 
 
 def test_the_disturbance_density_is_one_sided() -> None:
-    """White torque of one-sided density S on J w' = -b w + tau: var(w) = S / (4 J b) (GUIDE §5)."""
+    """White torque of one-sided density S on J w' = -b w + tau: var(w) = S / (4 J b) (docs/conventions.md §2)."""
     import scipy.linalg
 
     j, b, s = 0.02, 0.01, 1e-3

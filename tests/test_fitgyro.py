@@ -1,7 +1,7 @@
 """Tests of the gyro characterisation (sim/tools/fitgyro.py, models/characterisation/).
 
 Oracles: records simulated by the gyro model itself (models.gyro.gyro_error) with known
-IEEE Std 952 terms; the closed-form Allan relations of the GUIDE, section 5; the ADIS16405
+IEEE Std 952 terms; the closed-form Allan relations of docs/conventions.md §2; the ADIS16405
 data sheet for one real recording.  Seeds are fixed, so every statistical test is
 deterministic; tolerances are several standard errors wide.
 """
@@ -57,7 +57,7 @@ def write_csv(path: Path, cols: dict[str, np.ndarray], comments: tuple[str, ...]
 
 
 def test_model_relations() -> None:
-    """The fitted terms follow GUIDE section 5: ND/sqrt(2 tau), floor 0.664 B, K sqrt(tau/3)."""
+    """The fitted terms follow docs/conventions.md §2: ND/sqrt(2 tau), floor 0.664 B, K sqrt(tau/3)."""
     c = np.zeros(5)
     nd, b, k = 0.05, 0.01, 0.002
     c[1], c[2], c[3] = (nd / math.sqrt(2)) ** 2, 2 * math.log(2) / math.pi * b**2, k**2 / 3

@@ -36,7 +36,7 @@ def avar_mean(records: np.ndarray, rate: float, taus: np.ndarray) -> tuple[np.nd
 def test_closed_form_figures() -> None:
     assert noise.allan_white(0.05, 1.0) == pytest.approx(0.05 / np.sqrt(2.0))
     assert noise.allan_white(0.05, 4.0) == pytest.approx(0.05 / np.sqrt(8.0))
-    # GUIDE / ADIS16405: 0.05 deg/s/sqrt(Hz) <-> about 2 deg/sqrt(h)
+    # docs/conventions.md §2 / ADIS16405: 0.05 deg/s/sqrt(Hz) <-> about 2 deg/sqrt(h)
     assert noise.derived_arw_deg_rth(0.05) == pytest.approx(2.1213, abs=1e-4)
     assert noise.allan_flicker(1.0) == pytest.approx(0.664, abs=5e-4)
     assert noise.allan_rrw(2.0, 3.0) == pytest.approx(2.0)
