@@ -4,7 +4,7 @@ source: >-
   Gyroscopes): rate noise density 0.05 deg/s/sqrt(Hz), angular random walk 2.0 deg/sqrt(h),
   in-run bias stability 0.007 deg/s (1 sigma), 3 dB bandwidth 330 Hz, dynamic range
   +-300 deg/s, sensitivity 0.05 deg/s/LSB. ND, bias stability and bandwidth were confirmed
-  here only through secondary copies (the GUIDE; an ADI EngineerZone thread quoting the
+  here only through secondary copies (the project's design notes, docs/conventions.md §2; an ADI EngineerZone thread quoting the
   data sheet); the revision letter, page and the 0.05 deg/s LSB were not confirmed (the
   0.05 deg/s LSB matches the quantisation of the SMAC-Group imudata ADIS16405 logs).
   'In-run bias stability' is the Allan minimum (ADI's usage, EngineerZone FAQ DOC-16082),
