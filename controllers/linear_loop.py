@@ -10,7 +10,7 @@ the prediction of the LOS metrics (``controllers.predict``) and the isolation
 connection (``drive_prev``: the drive of the previous tick, a unit delay).
 
 Sampling semantics (the same as the compiled kernel, ``sim.core.kernel``; written once in
-``docs/conventions.md`` §4): time is ``t_k = k T`` with ``T = 1/control_hz``; at tick
+``docs/conventions.md`` §6): time is ``t_k = k T`` with ``T = 1/control_hz``; at tick
 ``k`` the gyro senses the true payload-frame rate at ``t_k - tau`` (``tau`` the gyro
 latency), filtered by its bandwidth filter at ``T``, plus the additive gyro error; then
 the denoiser, the PI ``C(z) = kp + ki T z/(z-1)``, the amplifier; the drive is held over

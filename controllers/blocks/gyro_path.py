@@ -1,7 +1,7 @@
 """The gyro signal path as a loop block: scale factor and misalignment, the bandwidth
 biquad, the additive gyro error, quantisation and range (``models.gyro.GyroSignal``).
 
-Compiled face (per run and axis, at tick ``k``; conventions in ``docs/conventions.md`` §4)::
+Compiled face (per run and axis, at tick ``k``; conventions in ``docs/conventions.md`` §6)::
 
     w = M[a] . sensordata[gyro]              scale factor, misalignment (sensor at t_k - latency)
     w = biquad(w)                            DF2T, (b0, b1, b2, a1, a2) at the control rate

@@ -12,7 +12,7 @@ pure-Python denoiser) splits the tick into two compiled segments, ``sense`` (up 
 and ``actuate`` (after it), and is stepped from Python between them, once per tick for the
 whole batch.
 
-The tick order, stated once (``docs/conventions.md`` §4), for every run ``r`` of the
+The tick order, stated once (``docs/conventions.md`` §6), for every run ``r`` of the
 batch at tick ``k``:
 
 1. a run that has ended gets zero motor commands and nothing else;

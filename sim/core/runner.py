@@ -1,6 +1,6 @@
 """Run the closed loop of a resolved scenario on a MuJoCo batch (one code path for 1..N runs).
 
-The tick order is stated once, in ``sim.core.kernel`` (and ``docs/conventions.md`` §4):
+The tick order is stated once, in ``sim.core.kernel`` (and ``docs/conventions.md`` §6):
 sample gyro -> denoise -> control law -> hold the drive -> advance physics.  The physics
 is a persistent ``mujoco.batch.Batch`` stepped ``n_sub`` substeps per tick with
 ``stage=mjSTAGE_VEL``, so the sensor data read at tick ``k`` are current at ``t_k`` (not
