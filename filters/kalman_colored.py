@@ -548,7 +548,7 @@ class PlantContext:
     """What :func:`params_from_plant` needs of the loop (the runner has all of it before the design).
 
     ``plants``/``motors`` per axis name, the amplifier mode, the physics rate, and the gyro
-    signal path (``models.gyro.GyroSignal``: its biquad, quantum and latency).
+    signal path (``models.gyro_signal.GyroSignal``: its biquad, quantum and latency).
     """
 
     plants: dict[str, AxisPlant]

@@ -14,7 +14,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from models.base.errors import ScenarioError
-from models.gyro import GyroConfig, gyro_error, resolve_gyro
+from models.gyro import GyroConfig, resolve_gyro
+from models.gyro_signal import gyro_error
 from models.noise import ar_roots, ar_stationary_cov
 from sim.tools import denoise
 

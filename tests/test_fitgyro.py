@@ -1,6 +1,6 @@
 """Tests of the gyro characterisation (sim/tools/fitgyro.py, models/characterisation/).
 
-Oracles: records simulated by the gyro model itself (models.gyro.gyro_error) with known
+Oracles: records simulated by the gyro model itself (models.gyro_signal.gyro_error) with known
 IEEE Std 952 terms; the closed-form Allan relations of the GUIDE, section 5; the ADIS16405
 data sheet for one real recording.  Seeds are fixed, so every statistical test is
 deterministic; tolerances are several standard errors wide.
@@ -19,7 +19,8 @@ import yaml
 
 from models.base.errors import ScenarioError
 from models.characterisation import allan_fit
-from models.gyro import GyroConfig, gyro_error, list_presets, resolve_gyro
+from models.gyro import GyroConfig, list_presets, resolve_gyro
+from models.gyro_signal import gyro_error
 from sim.tools import fitgyro
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "gyro"

@@ -1,4 +1,4 @@
-"""Tests of the gyro model (models/gyro.py): schema, presets, sampling semantics, oracles."""
+"""Tests of the gyro model (models/gyro.py, models/gyro_signal.py): schema, presets, sampling semantics, oracles."""
 
 from __future__ import annotations
 
@@ -16,12 +16,10 @@ from models.gyro import (
     ARNoise,
     GyroConfig,
     IEEENoise,
-    apply_output,
-    gyro_error,
-    gyro_signal,
     list_presets,
     resolve_gyro,
 )
+from models.gyro_signal import apply_output, gyro_error, gyro_signal
 
 DEG = math.pi / 180.0
 

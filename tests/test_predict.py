@@ -1,7 +1,7 @@
 """Unit tests of the prediction machinery (controllers/predict.py, controllers/isolation.py,
 the extended loop of controllers/linear_loop.py), each against an independent oracle:
 
-* the gyro-error PSD at the ticks against a Welch estimate of ``models.gyro.gyro_error``
+* the gyro-error PSD at the ticks against a Welch estimate of ``models.gyro_signal.gyro_error``
   (band powers), for white, held white, AR with its floor, bias instability with the gyro
   low-pass, and gyro output rates below and above the control rate;
 * the extended MIMO loop against ``AxisLoop.closed_loop`` (command and noise channels);
@@ -28,7 +28,8 @@ from controllers.predict import (
     predict_built,
     random_walk_weight,
 )
-from models.gyro import GyroConfig, gyro_error, resolve_gyro
+from models.gyro import GyroConfig, resolve_gyro
+from models.gyro_signal import gyro_error
 from sim.core.runner import build
 from sim.core.scenario import load_scenario
 from sim.studies.analyze import bandwidth_from_response, margins_from_response, prediction_flags

@@ -26,7 +26,8 @@ from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.errors import ScenarioError
 from models.disturbance import base_motion
 from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT, MotorParams, axis_plants, build_mjcf
-from models.gyro import GyroConfig, GyroSignal, gyro_error, gyro_signal, resolve_gyro
+from models.gyro import GyroConfig, resolve_gyro
+from models.gyro_signal import GyroSignal, gyro_error, gyro_signal
 from models.motor import resolve_motor
 from sim.core import kernel
 from sim.core.scenario import Scenario

@@ -68,7 +68,8 @@ from filters.kalman_colored import (
 from filters.registry import REGISTRY
 from filters.wavelet_causal import frequency_response
 from models.base.errors import ScenarioError
-from models.gyro import ARNoise, GyroConfig, gyro_error, resolve_gyro
+from models.gyro import ARNoise, GyroConfig, resolve_gyro
+from models.gyro_signal import gyro_error
 from sim.tools.fitgyro import REST_COLUMN, read_record
 
 __all__ = [

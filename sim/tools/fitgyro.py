@@ -47,7 +47,8 @@ from models.base.errors import ScenarioError
 from models.characterisation import allan_fit
 from models.characterisation.allan_fit import AllanFit
 from models.characterisation.ar_model import ARDescription, fit_ar_description
-from models.gyro import GyroConfig, apply_output, gyro_error, gyro_signal
+from models.gyro import GyroConfig
+from models.gyro_signal import apply_output, gyro_error, gyro_signal
 from models.noise import ar_stationary_cov, derived_arw_deg_rth
 
 __all__ = [
@@ -570,8 +571,8 @@ def round_trip(
 ) -> RoundTrip:
     """Simulate ``factor`` times the fitted data from ``preset`` and compare with the model.
 
-    The record is made as a scenario would: :func:`models.gyro.gyro_error` with the preset
-    (physics = control = output rate), then :func:`models.gyro.apply_output`
+    The record is made as a scenario would: :func:`models.gyro_signal.gyro_error` with the preset
+    (physics = control = output rate), then :func:`models.gyro_signal.apply_output`
     (quantisation).  A record longer than ``max_record`` samples is made as several
     independent records of the fitted length (memory), pooled; the Allan deviation is read
     at the fit's averaging factors, the PSD with the fit's Welch window length.

@@ -1,0 +1,379 @@
+"""Gyro error model, signal path: what the controller measures, and the additive error record.
+
+Holds :class:`GyroSignal` and :func:`gyro_signal` (the deterministic path: scale factor,
+misalignment, bandwidth low-pass, quantum, range, latency), :func:`apply_output` (quantise,
+saturate) and :func:`gyro_error` (bias and every noise component, generated up front for
+the whole run).  The configuration they read is :class:`models.gyro.GyroConfig`.
+
+The gyro measures two axes, in this order everywhere (arrays ``(..., 2)``):
+
+* index 0, ``"azimuth"``: the payload z axis (cross-elevation rate);
+* index 1, ``"elevation"``: the payload y axis.
+
+What the controller measures at control tick ``k`` (time ``k / control_hz``) is::
+
+    y[k] = apply_output(u[m(k)] + gyro_error(...)[k], sig)
+
+* ``u = LP(M @ omega)``: ``omega`` is the payload-frame inertial rate ``[x, y, z]`` from
+  MuJoCo's gyro sensor, ``M`` is :attr:`GyroSignal.matrix` (scale factor, misalignment),
+  ``LP`` the gyro's low-pass (:attr:`GyroSignal.lp_coeffs`, at the control rate);
+* ``m(k)`` is the gyro sample the tick sees: the latest taken at or before
+  ``k / control_hz - latency_s`` on the ``output_hz`` grid (:func:`gyro_error`, Notes);
+* :func:`gyro_error` supplies, up front for the whole run, everything random plus the
+  bias, already filtered, sampled, delayed and calibrated in the same way.
+
+Units: SI inside (rad/s); the YAML speaks the datasheet's units with the unit in the key,
+converted here, once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from models import noise
+from models.gyro import AXES, ARNoise, GyroConfig, IEEENoise, resolve_gyro
+from models.rng import stream
+
+__all__ = [
+    "GyroSignal",
+    "gyro_signal",
+    "apply_output",
+    "gyro_error",
+]
+
+_DEG = math.pi / 180.0
+_DPH = _DEG / 3600.0  # deg/h -> rad/s
+_RRW = _DEG / 3600.0 / 60.0  # deg/h/sqrt(h) -> rad/s/sqrt(s)  (sqrt(h) = 60 sqrt(s))
+_TOL = 1e-9
+
+
+# ----------------------------------------------------------------------- signal path
+
+
+@dataclass(frozen=True)
+class GyroSignal:
+    """The deterministic part of the gyro, applied to the true rate inside the loop.
+
+    Attributes
+    ----------
+    matrix
+        ``(2, 3)``: true payload-frame rate ``[x, y, z]`` -> measured ``[azimuth (z),
+        elevation (y)]``, each row the sensitive axis (misalignment) times
+        ``1 + scale factor error``.
+    lp_coeffs
+        ``(b0, b1, b2, a1, a2)`` of the bandwidth low-pass discretised at the control rate
+        (first-order hold, exact for a true rate linear between ticks):
+        ``y[k] = b0 u[k] + b1 u[k-1] + b2 u[k-2] - a1 y[k-1] - a2 y[k-2]``; the same
+        continuous filter as the noise path.  None = no filter.
+    quantum_rad_s
+        Output quantum, rad/s (0 = none).
+    range_rad_s
+        Output saturation, rad/s.
+    latency_s
+        Transport latency, s (see :func:`gyro_error` for the sampling semantics).
+    output_hz
+        Gyro output sample rate, Hz (the control rate when the config leaves it unset).
+    """
+
+    matrix: np.ndarray
+    lp_coeffs: np.ndarray | None
+    quantum_rad_s: float
+    range_rad_s: float
+    latency_s: float
+    output_hz: float | None = None
+
+
+def gyro_signal(cfg: GyroConfig, control_hz: float) -> GyroSignal:
+    """Build the deterministic signal path of ``cfg`` for a loop running at ``control_hz``.
+
+    Parameters
+    ----------
+    cfg
+        The gyro section (resolved here if it names a preset).
+    control_hz
+        Control rate, Hz: the rate the loop filters the true rate at.
+
+    Returns
+    -------
+    GyroSignal
+        Matrix, low-pass coefficients (first-order-hold discretisation of the same
+        continuous filter as the noise path), quantum, range, latency, output rate.
+    """
+    cfg = resolve_gyro(cfg)
+    m0, m1 = (v * 1e-3 for v in cfg.misalignment_mrad)
+    g0, g1 = (1.0 + v * 1e-6 for v in cfg.scale_factor_error_ppm)
+    matrix = np.array([[g0 * math.sin(m0), 0.0, g0 * math.cos(m0)], [g1 * math.sin(m1), g1 * math.cos(m1), 0.0]])
+    lp = None
+    if cfg.bandwidth_hz is not None:
+        b, a = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, control_hz, "foh")
+        lp = np.array([b[0], b[1], b[2], a[1], a[2]])
+    return GyroSignal(
+        matrix=matrix,
+        lp_coeffs=lp,
+        quantum_rad_s=cfg.quantization_dps * _DEG,
+        range_rad_s=cfg.range_dps * _DEG,
+        latency_s=cfg.latency_s,
+        output_hz=float(cfg.output_hz or control_hz),
+    )
+
+
+def apply_output(y: np.ndarray, sig: GyroSignal) -> np.ndarray:
+    """Quantise to the nearest quantum (``np.round``: halves to even), then saturate.
+
+    The reference for the compiled loop kernel.
+
+    Parameters
+    ----------
+    y
+        Measured rate (true-rate path + :func:`gyro_error`), rad/s, any shape.
+    sig
+        The gyro's :class:`GyroSignal`.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``clip(round(y / q) * q, -range, range)`` (no rounding when ``q == 0``).
+    """
+    y = np.asarray(y, dtype=float)
+    if sig.quantum_rad_s > 0.0:
+        y = np.round(y / sig.quantum_rad_s) * sig.quantum_rad_s
+    return np.clip(y, -sig.range_rad_s, sig.range_rad_s)
+
+
+# ---------------------------------------------------------------------- noise record
+
+
+def _ratio(num: float, den: float, what: str) -> int:
+    r = num / den
+    n = round(r)
+    if n < 1 or abs(r - n) > _TOL * max(1.0, r):
+        raise ValueError(f"{what}: {num:g} / {den:g} = {r:g} is not a whole number")
+    return int(n)
+
+
+def _integer_multiple(a: float, b: float, what: str) -> None:
+    big, small = max(a, b), min(a, b)
+    _ratio(big, small, what)
+
+
+#: Rate (at most) at which the bias-instability bank is generated, Hz.
+FLICKER_RATE_HZ = 1000.0
+
+
+def _flicker_hold(physics_hz: float) -> int:
+    """Physics steps per flicker sample: the largest integer divisor of ``physics_hz``
+    giving a rate of at least :data:`FLICKER_RATE_HZ` (1 when the physics is slower)."""
+    for hold in range(max(1, int(physics_hz // FLICKER_RATE_HZ)), 0, -1):
+        if abs(physics_hz / hold - round(physics_hz / hold)) < 1e-9:
+            return hold
+    return 1
+
+
+def _physics_noise(cfg: GyroConfig, seed: int, axis: str, n_neg: int, n_pos: int, physics_hz: float) -> np.ndarray:
+    """Sum of the random components at the physics rate, rad/s, samples -n_neg..n_pos-1."""
+    out = np.zeros(n_neg + n_pos)
+    nz = cfg.noise
+    dt = 1.0 / physics_hz
+
+    def s(part: str, suffix: str = "") -> np.random.Generator:
+        return stream(seed, f"gyro.{part}.{axis}{suffix}")
+
+    if isinstance(nz, IEEENoise):
+        nd = nz.noise_density_dps_rthz * _DEG
+        if nd > 0.0:
+            if cfg.white_hold_s is None:
+                out += noise.white(
+                    s("white"),
+                    s("white", ".before"),
+                    n_neg,
+                    n_pos,
+                    nd * math.sqrt(physics_hz / 2.0),
+                )
+            else:
+                hold = _ratio(cfg.white_hold_s, dt, "white_hold_s / physics step")
+                out += noise.held(
+                    s("white"),
+                    s("white", ".before"),
+                    n_neg,
+                    n_pos,
+                    nd / math.sqrt(2.0 * cfg.white_hold_s),
+                    hold,
+                )
+        b = nz.bias_instability_dph * _DPH
+        if b > 0.0:
+            # The flicker bank's corners stop at 10 Hz: it is generated at (about) 1 kHz and
+            # held to the physics rate, which changes its PSD only near 500 Hz and above,
+            # where the bank is 1e-4 of its 1 Hz level and white noise dominates any gyro
+            # (the physics-rate bank cost ~1 us per physics step, more than the loop itself).
+            hold = _flicker_hold(physics_hz)
+            nb_neg, nb_pos = noise.blocks(n_neg, n_pos, hold)
+            x = noise.flicker(
+                b,
+                dt * hold,
+                s("bias_instability", ".init"),
+                s("bias_instability"),
+                s("bias_instability", ".before"),
+                nb_neg,
+                nb_pos,
+            )
+            out += noise.zoh(x, nb_neg, hold, n_neg, n_pos)
+        k = nz.rate_random_walk_dph_rth * _RRW
+        if k > 0.0:
+            out += noise.random_walk(
+                s("rate_random_walk"),
+                s("rate_random_walk", ".before"),
+                n_neg,
+                n_pos,
+                k * math.sqrt(dt),
+            )
+    elif isinstance(nz, ARNoise):
+        hold = _ratio(physics_hz, nz.sample_hz, "physics_hz / noise.sample_hz")
+        nb_neg, nb_pos = noise.blocks(n_neg, n_pos, hold)
+        if nz.driving_std_dps > 0.0:
+            x = noise.ar_process(
+                nz.coefficients,
+                nz.driving_std_dps * _DEG,
+                s("ar", ".init"),
+                s("ar"),
+                s("ar", ".before"),
+                nb_neg,
+                nb_pos,
+            )
+            out += noise.zoh(x, nb_neg, hold, n_neg, n_pos)
+        if nz.white_floor_std_dps > 0.0:
+            out += noise.held(
+                s("ar_floor"),
+                s("ar_floor", ".before"),
+                n_neg,
+                n_pos,
+                nz.white_floor_std_dps * _DEG,
+                hold,
+            )
+    return out
+
+
+def gyro_error(
+    cfg: GyroConfig,
+    seeds: Sequence[int],
+    n_ticks: int,
+    physics_hz: float,
+    control_hz: float,
+) -> np.ndarray:
+    """Additive gyro error (bias + all noise) seen by the controller, rad/s.
+
+    Parameters
+    ----------
+    cfg
+        The gyro section (resolved here if it names a preset).
+    seeds
+        One seed per run.  Run ``i`` draws only from the streams of ``seeds[i]``
+        (``"gyro.<component>.<axis>[.init|.before]"``), so a batch equals its runs computed
+        one by one, bit for bit.
+    n_ticks
+        Number of control ticks; tick ``k`` is at ``t = k / control_hz``.
+    physics_hz, control_hz
+        Physics (internal) rate and control rate, Hz; ``control_hz`` divides ``physics_hz``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n_ticks, n_runs, 2)`` float64: element ``[k, i, a]`` is what the controller of
+        run ``i`` sees on axis ``a`` (0 azimuth, 1 elevation) at tick ``k``, on top of the
+        (scaled, misaligned, low-passed, delayed, sampled) true rate of
+        :func:`gyro_signal`.  Quantisation and saturation act on the sum, in the loop
+        (:func:`apply_output`).
+
+    Raises
+    ------
+    ValueError
+        ``output_hz`` not dividing ``physics_hz``; ``output_hz`` and ``control_hz`` not
+        integer multiples one of the other; ``white_hold_s`` not a whole number of physics
+        steps; ``noise.sample_hz`` not dividing ``physics_hz``.
+
+    Notes
+    -----
+    Sampling semantics, in order:
+
+    1. Noise is generated at the physics rate on a grid anchored at ``t = 0`` (sample ``j``
+       holds over ``[j, j + 1) / physics_hz``), including the history before ``t = 0`` that
+       latency, start-up calibration and the low-pass warm-up need.  Components:
+
+       * white rate noise of one-sided density ND: per-sample standard deviation
+         ``ND * sqrt(physics_hz / 2)``, because a white sequence at ``fs`` has two-sided
+         PSD ``sigma^2 / fs`` and that must be ``ND^2 / 2``.  It is the standard deviation
+         one observes only when nothing band-limits the noise below ``fs / 2``.  With
+         ``white_hold_s = h``: values of variance ``ND^2 / (2 h)`` held for ``h``
+         (Simulink's band-limited white noise block with noise power ``ND^2 / 2``);
+       * bias instability B (IEEE Std 952): a bank of first-order Gauss-Markov processes,
+         two corners per decade from 1e-6 Hz to 10 Hz (:func:`models.noise.flicker`),
+         Allan floor ``0.664 B`` for 0.3 s <= tau <= 1e4 s; costs about 25 ns per physics
+         sample per corner (15 corners);
+       * rate random walk K (IEEE Std 952): integrated white noise, zero at ``t = 0``,
+         Allan deviation ``K sqrt(tau / 3)``;
+       * or the AR(p) intrinsic noise of seed eq. 14 plus its white measurement floor
+         (seed section 3), generated at ``noise.sample_hz`` and zero-order held to the
+         physics rate (a sensor updating at ``sample_hz``).
+
+    2. The sum passes through the second-order low-pass ``bandwidth_hz`` (zero-order-hold
+       discretisation at the physics rate, exact for held samples; ``scipy.signal.lfilter``).
+    3. Gyro sample ``m`` is the filtered value at ``t = m / output_hz``; the constant bias
+       is added to it.
+    4. Start-up calibration: the mean of the ``round(startup_calibration_s * output_hz)``
+       samples just before ``t = 0`` (``m = -n_cal ... -1``; a still period, zero true
+       rate; before quantisation) is subtracted from every sample.
+    5. The controller at tick ``k`` sees sample
+       ``m = floor((k / control_hz - latency_s) * output_hz)``: the latest one taken at or
+       before ``k / control_hz - latency_s``.  The true-rate path must use the same ``m``.
+
+    The noise at a given instant depends neither on ``n_ticks`` nor on latency or
+    calibration length: samples before ``t = 0`` are drawn backward in time from separate
+    ``".before"`` streams, starting from the state at ``t = 0`` (stationary processes are
+    time-reversible).  The only exception is the low-pass start-up, which begins 40 time
+    constants early, so its remnant is below 1e-17 relative.
+    """
+    cfg = resolve_gyro(cfg)
+    fp, fc = float(physics_hz), float(control_hz)
+    fo = float(cfg.output_hz or fc)
+    _ratio(fp, fc, "physics_hz / control_hz")
+    dec = _ratio(fp, fo, "physics_hz / output_hz")
+    _integer_multiple(fo, fc, "output_hz and control_hz must be integer multiples")
+    n_runs = len(seeds)
+    out = np.zeros((n_ticks, n_runs, 2))
+    if n_ticks == 0 or n_runs == 0:
+        return out
+
+    m_tick = np.floor(np.arange(n_ticks) * (fo / fc) - cfg.latency_s * fo + _TOL).astype(np.int64)
+    n_cal = 0
+    if cfg.startup_calibration_s > 0.0:
+        n_cal = max(1, round(cfg.startup_calibration_s * fo))
+    m_lo = min(int(m_tick[0]), -n_cal)
+    m_hi = max(int(m_tick[-1]), -1) if n_cal else int(m_tick[-1])  # the calibration needs m = -1
+
+    lp = None
+    n_warm = 0
+    if cfg.bandwidth_hz is not None:
+        b, a = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, fp, "zoh")
+        lp = (b, a)
+        wn, z = 2.0 * math.pi * cfg.bandwidth_hz, cfg.bandwidth_damping
+        decay = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
+        n_warm = math.ceil(40.0 / decay * fp)
+    j_lo, j_hi = m_lo * dec - n_warm, m_hi * dec
+    n_neg, n_pos = max(-j_lo, 0), max(j_hi + 1, 0)
+    j_samples = np.arange(m_lo, m_hi + 1) * dec + n_neg
+    bias = np.asarray(cfg.bias_dps) * _DEG
+
+    for r, seed in enumerate(seeds):
+        for ax, axis in enumerate(AXES):
+            e = _physics_noise(cfg, int(seed), axis, n_neg, n_pos, fp)
+            if lp is not None:
+                e = signal.lfilter(lp[0], lp[1], e)
+            g = e[j_samples] + bias[ax]
+            if n_cal:
+                g -= g[-n_cal - m_lo : -m_lo].mean()
+            out[:, r, ax] = g[m_tick - m_lo]
+    return out
