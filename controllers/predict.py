@@ -56,7 +56,8 @@ import numpy as np
 from controllers.isolation import base_couplings
 from controllers.linear_loop import BaseCouplingData, LoopSystem, freq_resp_batch, loop_system
 from models import noise
-from models.disturbance import STANDARD_GRAVITY, DisturbanceConfig, rate_psd_at
+from models.disturbance import STANDARD_GRAVITY, DisturbanceConfig
+from models.disturbance_psd import rate_psd_at
 from models.gyro import ARNoise, GyroConfig, IEEENoise, resolve_gyro
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""Tests of models/disturbance.py: base-rate and linear-vibration velocity commands."""
+"""Tests of the base motion (models/disturbance*.py, models/base_motion.py): rate and vibration commands."""
 
 from __future__ import annotations
 
@@ -11,15 +11,9 @@ from pydantic import ValidationError
 from scipy import integrate, signal
 
 from models.base.errors import ScenarioError
-from models.disturbance import (
-    STANDARD_GRAVITY,
-    AccelPSD,
-    DisturbanceConfig,
-    RatePSD,
-    base_motion,
-    psd_integral,
-    rate_psd_at,
-)
+from models.base_motion import base_motion
+from models.disturbance import STANDARD_GRAVITY, AccelPSD, DisturbanceConfig, RatePSD
+from models.disturbance_psd import psd_integral, rate_psd_at
 
 DATA = Path(__file__).parent / "data"
 FS = 1000.0

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from models.disturbance import base_motion
+from models.base_motion import base_motion
 from models.gimbal import mass_matrix_diag
 from sim.core import kernel
 from sim.core.runner import SENSOR_OFFSETS, build, simulate

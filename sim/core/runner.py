@@ -24,7 +24,7 @@ from filters.base import Denoiser, LTIDenoiser
 from filters.kalman_colored import PlantContext, feedback_path
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.errors import ScenarioError
-from models.disturbance import base_motion
+from models.base_motion import base_motion
 from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT, MotorParams, axis_plants, build_mjcf
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_error, gyro_signal
