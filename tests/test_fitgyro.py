@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from models.base.errors import ScenarioError
-from models.characterisation import allan_fit
+from models.characterisation import allan_deviation, allan_fit
 from models.gyro import GyroConfig, list_presets, resolve_gyro
 from models.gyro_signal import gyro_error
 from sim.tools import fitgyro
@@ -62,7 +62,7 @@ def test_model_relations() -> None:
     c = np.zeros(5)
     nd, b, k = 0.05, 0.01, 0.002
     c[1], c[2], c[3] = (nd / math.sqrt(2)) ** 2, 2 * math.log(2) / math.pi * b**2, k**2 / 3
-    curve = allan_fit.AllanCurve(
+    curve = allan_deviation.AllanCurve(
         taus_s=np.array([1.0]), m=np.array([100]), adev=np.array([1.0]), n_terms=np.array([1.0]),
         sample_hz=100.0, lengths=(10_000,),
     )  # fmt: skip
@@ -74,7 +74,7 @@ def test_model_relations() -> None:
 
 def test_white_noise_density_recovered() -> None:
     x = simulate(0.05)
-    fit = allan_fit.fit_allan(allan_fit.allan_curve(x, FS))
+    fit = allan_fit.fit_allan(allan_deviation.allan_curve(x, FS))
     assert fit.noise_density == pytest.approx(0.05, rel=0.05)
     arw = fit.terms["angle_random_walk"]
     assert arw.low * math.sqrt(2) <= fit.noise_density <= arw.high * math.sqrt(2)
@@ -84,7 +84,7 @@ def test_white_noise_density_recovered() -> None:
 
 def test_bias_instability_recovered() -> None:
     nd, b = 0.01, 20.0
-    fit = allan_fit.fit_allan(allan_fit.allan_curve(simulate(nd, b, n=400_000, seed=11), FS))
+    fit = allan_fit.fit_allan(allan_deviation.allan_curve(simulate(nd, b, n=400_000, seed=11), FS))
     assert fit.noise_density == pytest.approx(nd, rel=0.05)
     assert fit.bias_instability * 3600 == pytest.approx(b, rel=0.20)
     term = fit.terms["bias_instability"]
@@ -95,7 +95,7 @@ def test_rest_segments_are_pooled_not_joined() -> None:
     x = simulate(0.02, n=60_000, seed=3)
     # a big step between the halves: joined, it would add a huge low-frequency term
     segs = [x[:30_000], x[30_000:] + 5.0]
-    curve = allan_fit.allan_curve(segs, FS)
+    curve = allan_deviation.allan_curve(segs, FS)
     assert curve.lengths == (30_000, 30_000)
     fit = allan_fit.fit_allan(curve)
     assert fit.noise_density == pytest.approx(0.02, rel=0.05)
@@ -288,7 +288,7 @@ def test_adis16405_log_lands_near_the_data_sheet(axis: str) -> None:
     29, 37, 22 deg/h)."""
     rec = fitgyro.read_record(ADIS, f"gyro_{axis}_dps", FS, "dps")
     assert rec.n_used == 1_000_000 and rec.quantum_dps == pytest.approx(0.05, rel=1e-6)
-    fit = allan_fit.fit_allan(allan_fit.allan_curve(rec.segments, FS))
+    fit = allan_fit.fit_allan(allan_deviation.allan_curve(rec.segments, FS))
     assert 0.05 / 1.25 <= fit.noise_density <= 0.05 * 1.25
     _, amin = fit.allan_minimum
     assert 0.007 / 1.5 <= amin <= 0.007 * 1.5

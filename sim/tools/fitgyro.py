@@ -44,7 +44,7 @@ import yaml
 from scipy import signal
 
 from models.base.errors import ScenarioError
-from models.characterisation import allan_fit
+from models.characterisation import allan_deviation, allan_fit
 from models.characterisation.allan_fit import AllanFit
 from models.characterisation.ar_model import ARDescription, fit_ar_description
 from models.gyro import GyroConfig
@@ -402,7 +402,7 @@ def fit_record(
     record: GyroRecord, sample_hz: float, *, min_m: int = 10, criterion: Literal["aic", "bic"] = "bic"
 ) -> GyroFit:
     """Welch PSD, overlapping Allan deviation with its IEEE terms, and the AR(p) fit."""
-    curve = allan_fit.allan_curve(record.segments, sample_hz)
+    curve = allan_deviation.allan_curve(record.segments, sample_hz)
     fit = allan_fit.fit_allan(curve, min_m=min_m)
     f, p, nper = welch(record.segments, sample_hz)
     ar = fit_ar_description(record.segments, sample_hz, criterion=criterion)
@@ -649,7 +649,7 @@ def _plots(fit: GyroFit, out: Path, name: str) -> list[Path]:
     plt.close(fig)
     # Allan
     fig, ax = plt.subplots(figsize=(8, 5.5))
-    lo, hi = allan_fit.chi2_interval(c.avar, a.edf)
+    lo, hi = allan_deviation.chi2_interval(c.avar, a.edf)
     yerr = np.vstack([c.adev - np.sqrt(lo), np.sqrt(hi) - c.adev])
     mk = a.fit_mask
     ax.errorbar(c.taus_s[mk], c.adev[mk], yerr=yerr[:, mk], fmt="ko", ms=3, lw=0.8, label="overlapping ADEV, 95 %")
