@@ -1,4 +1,4 @@
-"""Tests of the gyro characterisation (sim/tools/fitgyro.py, models/characterisation/).
+"""Tests of the gyro characterisation (sim/tools/fitgyro.py, gyro_record.py, gyro_fit.py, models/characterisation/).
 
 Oracles: records simulated by the gyro model itself (models.gyro_signal.gyro_error) with known
 IEEE Std 952 terms; the closed-form Allan relations of the GUIDE, section 5; the ADIS16405
@@ -21,7 +21,7 @@ from models.base.errors import ScenarioError
 from models.characterisation import allan_deviation, allan_fit
 from models.gyro import GyroConfig, list_presets, resolve_gyro
 from models.gyro_signal import gyro_error
-from sim.tools import fitgyro
+from sim.tools import fitgyro, gyro_fit, gyro_record
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "gyro"
 FS = 100.0
@@ -226,7 +226,7 @@ def test_irregular_host_timestamps_are_checked_not_resampled(tmp_path: Path) -> 
     t = burst + (k % 6) * 0.002 + rng.uniform(0, 0.001, n)
     x = simulate(0.02, n=n)
     f = write_csv(tmp_path / "m.csv", {"t_s": t, "g_dps": x})
-    rec = fitgyro.read_record(f, "g_dps", 100.0, "dps")
+    rec = gyro_record.read_record(f, "g_dps", 100.0, "dps")
     tc = rec.timing
     assert tc.rate_hz == pytest.approx(99.3, rel=2e-3)
     assert tc.median_dt_s == pytest.approx(0.002, abs=0.001)  # the median would say ~500 Hz
@@ -242,12 +242,12 @@ def test_rest_segments_from_movement_column(tmp_path: Path) -> None:
     x = np.radians(simulate(0.02, n=n))
     x[3000:5000] += 1.0  # rotation during the movement phase
     f = write_csv(tmp_path / "b.csv.gz", {"t_s": np.arange(n) / FS, "g_rps": x, "movement": move})
-    rec = fitgyro.read_record(f, "g_rps", FS, "rps")
-    trim = int(fitgyro.REST_TRIM_S * FS)
+    rec = gyro_record.read_record(f, "g_rps", FS, "rps")
+    trim = int(gyro_record.REST_TRIM_S * FS)
     assert rec.starts == [trim, 5000 + trim]
     assert [len(s) for s in rec.segments] == [3000 - 2 * trim, 4000 - 2 * trim]
     np.testing.assert_allclose(rec.segments[0], np.degrees(x[trim : 3000 - trim]))
-    fit = fitgyro.fit_record(rec, FS)
+    fit = gyro_fit.fit_record(rec, FS)
     assert fit.nd_dps_rthz == pytest.approx(0.02, rel=0.08)
     assert fit.allan.curve.lengths == (2800, 3800)
 
@@ -255,8 +255,8 @@ def test_rest_segments_from_movement_column(tmp_path: Path) -> None:
 def test_quantum_detected_and_removed_from_white() -> None:
     q = 0.05
     x = np.round(simulate(0.05, n=20_000) / q) * q
-    assert fitgyro._quantum(x) == pytest.approx(q, rel=1e-9)
-    assert fitgyro._quantum(simulate(0.05, n=2000)) == 0.0
+    assert gyro_record._quantum(x) == pytest.approx(q, rel=1e-9)
+    assert gyro_record._quantum(simulate(0.05, n=2000)) == 0.0
 
 
 # ------------------------------------------------------------------ shipped presets
@@ -286,7 +286,7 @@ def test_adis16405_log_lands_near_the_data_sheet(axis: str) -> None:
     #1, each axis: ND within a factor 1.25, the Allan minimum within a factor 1.5, B within a
     factor 2 (the log's x, y, z give about 0.057, 0.059, 0.055 / 0.0052, 0.0084, 0.0081 /
     29, 37, 22 deg/h)."""
-    rec = fitgyro.read_record(ADIS, f"gyro_{axis}_dps", FS, "dps")
+    rec = gyro_record.read_record(ADIS, f"gyro_{axis}_dps", FS, "dps")
     assert rec.n_used == 1_000_000 and rec.quantum_dps == pytest.approx(0.05, rel=1e-6)
     fit = allan_fit.fit_allan(allan_deviation.allan_curve(rec.segments, FS))
     assert 0.05 / 1.25 <= fit.noise_density <= 0.05 * 1.25

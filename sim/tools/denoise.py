@@ -25,7 +25,7 @@ Records and conventions:
 
 * every record is demeaned before denoising (the seed's raw mean is 5.6e-13: its record was
   demeaned); a BROAD record by the mean of its rest phases (a start-up calibration);
-* a file is read by :func:`sim.tools.fitgyro.read_record` (same checks, same errors; a time column
+* a file is read by :func:`sim.tools.gyro_record.read_record` (same checks, same errors; a time column
   only checks ``sample_hz`` within 5 %: the MPU6050 log's host timestamps arrive in bursts,
   and the record is taken as uniformly sampled at ``sample_hz``);
 * ``kalman-ar2`` and ``kalman-colored`` need a noise model: the preset's for the synthetic
@@ -70,7 +70,7 @@ from filters.wavelet_causal import frequency_response
 from models.base.errors import ScenarioError
 from models.gyro import ARNoise, GyroConfig, resolve_gyro
 from models.gyro_signal import gyro_error
-from sim.tools.fitgyro import REST_COLUMN, read_record
+from sim.tools.gyro_record import REST_COLUMN, read_record
 
 __all__ = [
     "DEFAULT_DENOISERS",
@@ -717,7 +717,7 @@ def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, d
     ------
     ScenarioError
         Unknown denoiser or bad parameter (``--denoisers``); a file, column, rate or unit that
-        :func:`sim.tools.fitgyro.read_record` refuses; ``out`` naming a file (``--out``).
+        :func:`sim.tools.gyro_record.read_record` refuses; ``out`` naming a file (``--out``).
     """
     from rich.console import Console
 
