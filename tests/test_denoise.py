@@ -1,4 +1,4 @@
-"""Tests of the offline study (sim/tools/denoise.py): the AR(2)+floor fit, the optical reference, the
+"""Tests of the offline study (sim/tools/denoise*.py): the AR(2)+floor fit, the optical reference, the
 spec parser, the seed's Table 1 in shape and its 0.5 Hz test, and ``denoise_main`` end to end
 on small fixtures written here."""
 
@@ -17,15 +17,15 @@ from models.base.errors import ScenarioError
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import gyro_error
 from models.noise import ar_roots, ar_stationary_cov
-from sim.tools import denoise
+from sim.tools import denoise, denoise_filters, denoise_signals, denoise_study
 
 SEED = resolve_gyro(GyroConfig(preset="seed_gyro"))
 
 
 @pytest.fixture(scope="module")
-def study() -> denoise.StudyResult:
+def study() -> denoise_study.StudyResult:
     """The synthetic part once (the seed_gyro preset; about 7 s)."""
-    return denoise.run_study([], "gyro_x_dps", 250.0, "dps", list(denoise.DEFAULT_DENOISERS))
+    return denoise_study.run_study([], "gyro_x_dps", 250.0, "dps", list(denoise_filters.DEFAULT_DENOISERS))
 
 
 def _row(rows: list[dict], denoiser: str, record: str = "") -> dict:
@@ -37,7 +37,7 @@ def _row(rows: list[dict], denoiser: str, record: str = "") -> dict:
 
 def test_fit_ar2_floor_recovers_the_seed_preset() -> None:
     x = np.degrees(gyro_error(SEED, [3], 400_000, 250.0, 250.0)[:, 0, 0])
-    fit = denoise.fit_ar2_floor(x, 250.0)
+    fit = denoise_signals.fit_ar2_floor(x, 250.0)
     n = SEED.noise
     assert fit.white_floor_std_dps == pytest.approx(n.white_floor_std_dps, rel=0.02)
     f_true = -np.log(np.abs(ar_roots(n.coefficients))) * 250 / (2 * np.pi)
@@ -53,21 +53,21 @@ def test_optical_rate_recovers_a_known_body_rate() -> None:
     w = np.column_stack([np.sin(2 * np.pi * 0.4 * t), 0.3 + 0 * t, 0.5 * np.cos(2 * np.pi * 1.1 * t)])
     q = _integrate(w, fs)
     q[1000:1003] = np.nan
-    est = denoise.optical_rate(t, q)
+    est = denoise_signals.optical_rate(t, q)
     ok = np.all(np.isfinite(est), axis=1)
     assert not ok[1000:1004].any() and ok.sum() > 3900
     np.testing.assert_allclose(est[ok][5:-5], w[ok][5:-5], atol=2e-3)
 
 
 def test_parse_denoisers_refuses_bad_specs() -> None:
-    specs = denoise.parse_denoisers(["wavelet:level=6:coarse_factor=2", "kalman-ar2"])
+    specs = denoise_filters.parse_denoisers(["wavelet:level=6:coarse_factor=2", "kalman-ar2"])
     assert specs[0].overrides == {"level": 6, "coarse_factor": 2} and specs[1].name == "kalman-ar2"
     with pytest.raises(ScenarioError, match="unknown denoiser 'kalman'; known: .*kalman-colored"):
-        denoise.parse_denoisers(["kalman"])
+        denoise_filters.parse_denoisers(["kalman"])
     with pytest.raises(ScenarioError, match="not key=value"):
-        denoise.parse_denoisers(["wavelet:level"])
+        denoise_filters.parse_denoisers(["wavelet:level"])
     with pytest.raises(ScenarioError, match="--denoisers: no denoiser"):
-        denoise.parse_denoisers([])
+        denoise_filters.parse_denoisers([])
 
 
 # ------------------------------------------------------------------- the seed's Table 1
@@ -77,7 +77,7 @@ def test_table1_reproduces_the_seed_in_shape(study) -> None:
     """Calibrated: raw std 0.1763 and Kalman std 0.0712.  Predicted: the rest (docs/denoisers.md)."""
     t1 = study.table1
     raw, kal, wav = (_row(t1, d, "seed_gyro") for d in ("raw", "kalman-ar2", "wavelet"))
-    n = denoise.N_REPEATS
+    n = denoise_study.N_REPEATS
     assert raw[f"std_dps_avg{n}"] == pytest.approx(0.1763, abs=0.002)  # calibration 1
     assert kal[f"std_dps_avg{n}"] == pytest.approx(0.0712, abs=0.003)  # calibration 2
     assert abs(kal[f"mean_dps_avg{n}"]) < 2e-4  # the mean stays ~0
@@ -94,7 +94,7 @@ def test_the_dynamic_test_shows_what_removing_the_low_band_costs(study) -> None:
     assert d["kalman-ar2"]["gain_0.5hz"] == pytest.approx(0.78, abs=0.03)  # the seed filter's DC gain 0.8
     assert d["kalman-colored"]["gain_0.5hz"] == pytest.approx(1.0, abs=0.03)  # it knows the drive
     assert d["kalman-colored"]["error_low_rms_dps"] < 0.5 * d["raw"]["error_low_rms_dps"]
-    assert d[denoise.U0]["gain_0.5hz"] < 0.5  # without the drive the motion is "disturbance"
+    assert d[denoise_study.U0]["gain_0.5hz"] < 0.5  # without the drive the motion is "disturbance"
     e = {r["denoiser"]: r for r in study.error}
     assert e["kalman-ar2"]["error_low_rms_dps"] > 2 * e["raw"]["error_low_rms_dps"]
     assert e["kalman-colored"]["error_low_rms_dps"] < 0.7 * e["raw"]["error_low_rms_dps"]
@@ -172,10 +172,10 @@ def test_denoise_main_end_to_end(tmp_path, capsys) -> None:
     denoise.denoise_main([broad], "gyro_x_rps", 200.0, "rps", ["wavelet-causal", "kalman-colored"], out2)
     data = json.loads((out2 / "denoise.json").read_text())
     err = {r["denoiser"]: r for r in data["error"] if "optical" in r["record"]}
-    assert set(err) == {"raw", "wavelet-causal", denoise.U0}
+    assert set(err) == {"raw", "wavelet-causal", denoise_study.U0}
     assert err["raw"]["error_rms_dps"] < 0.3  # gyro noise 0.11 deg/s + the reference's own error
     assert err["raw"]["truth_std_dps"] > 20
-    assert err[denoise.U0]["error_low_rms_dps"] > 10 * err["raw"]["error_low_rms_dps"]  # u = 0 removes motion
+    assert err[denoise_study.U0]["error_low_rms_dps"] > 10 * err["raw"]["error_low_rms_dps"]  # u = 0 removes motion
     assert abs(data["models"]["broad_gyro_x_rps"]["optical"]["lag_samples"]) < 0.3
 
 
@@ -189,5 +189,5 @@ def test_denoise_main_refuses_bad_input(tmp_path) -> None:
     with pytest.raises(ScenarioError, match="--out"):
         denoise.denoise_main([f], "gyro_x_dps", 100.0, "dps", ["wavelet"], f)
     with pytest.raises(ScenarioError, match="wavelet: level"):
-        denoise.run_study([], "x", 250.0, "dps", ["wavelet:level=0"])
+        denoise_study.run_study([], "x", 250.0, "dps", ["wavelet:level=0"])
     assert not (tmp_path / "o").exists()

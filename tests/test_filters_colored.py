@@ -183,7 +183,7 @@ def test_a_wrong_model_fails_the_consistency_check() -> None:
 
 def test_the_colored_filter_beats_kalman_ar2_below_5_hz_on_the_modelled_plant() -> None:
     """docs/denoisers.md: rate-estimate error below 5 Hz, disturbance 1e-4 N·m/rtHz, no drive."""
-    from sim.tools.denoise import low_band
+    from sim.tools.denoise_signals import low_band
 
     fs = 250.0
     kc = KalmanColoredDenoiser(colored(), fs, 1)
