@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from sim.core.trace import AXES
-from sim.output.recording import entity_prefix, read_recording_summary
+from sim.output.recording import read_recording_summary
+from sim.output.recording_paths import entity_prefix
 from sim.studies.compare import run_compare, write_outputs
 
 P = Path("scenarios/compare_paper.yaml")

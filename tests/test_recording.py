@@ -1,4 +1,4 @@
-"""Tests of sim.output.recording: write a synthetic RunTrace to .rrd and read it back."""
+"""Tests of sim.output.recording*: write a synthetic RunTrace to .rrd and read it back."""
 
 from __future__ import annotations
 
@@ -13,13 +13,8 @@ from rerun.chunk import RrdReader
 
 import sim.output.recording as recording
 from sim.core.trace import AXES, RunTrace
-from sim.output.recording import (
-    TIMELINE,
-    entity_paths,
-    entity_prefix,
-    read_recording_summary,
-    write_recording,
-)
+from sim.output.recording import read_recording_summary, write_recording
+from sim.output.recording_paths import TIMELINE, entity_paths, entity_prefix
 
 HZ = 1000.0
 N = 5000  # 5 s at 1 kHz
@@ -257,7 +252,7 @@ def test_failure_leaves_no_partial_file(tmp_path: Path, monkeypatch: pytest.Monk
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("simulated failure mid-write")
 
-    monkeypatch.setattr(recording, "_log_scene", boom)
+    monkeypatch.setattr(recording, "log_scene", boom)
     with pytest.raises(RuntimeError, match="mid-write"):
         write_recording(path, {"a": make_trace(500)})
     assert path.read_bytes() == b"previous recording"
