@@ -1,4 +1,4 @@
-"""Tests of ``kalman-colored`` (filters/kalman_colored.py): the PBH refusals, consistency with
+"""Tests of ``kalman-colored`` (filters/kalman_colored*.py, lti_run.py): the PBH refusals, consistency with
 the Riccati solution on exactly-modelled data (and its failure on a wrong model), the LTI form
 against filterpy, the loop identity ``H_g F P + H_u z^-1 = P``, the runner hook, the MuJoCo loop."""
 
@@ -15,19 +15,11 @@ from scipy.signal import lfilter as scipy_lfilter
 from controllers.linear_loop import AxisLoop, freq_resp
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_from_ar
-from filters.kalman_colored import (
-    ColoredPlantParams,
-    KalmanColoredDenoiser,
-    KalmanColoredParams,
-    PlantContext,
-    build_model,
-    consistency_check,
-    detectability,
-    feedback_path,
-    params_from_plant,
-    run_lti,
-    simulate_model,
-)
+from filters.kalman_colored import KalmanColoredDenoiser
+from filters.kalman_colored_checks import consistency_check, detectability, simulate_model
+from filters.kalman_colored_model import ColoredPlantParams, KalmanColoredParams, build_model
+from filters.kalman_colored_plant import PlantContext, feedback_path, params_from_plant
+from filters.lti_run import run_lti
 from filters.registry import DenoiserConfig, DenoiserSpecError, make_denoiser
 from models.gyro import GyroConfig, resolve_gyro
 
@@ -292,7 +284,7 @@ def test_with_an_exact_model_the_loop_sees_the_plant_itself(lp) -> None:
 
 
 def test_minimal_ss_removes_cancelled_modes() -> None:
-    from filters.kalman_colored import minimal_ss
+    from filters.kalman_colored_plant import minimal_ss
 
     a = control.ss([[0.9]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
     b = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
@@ -381,7 +373,7 @@ def test_the_gauss_markov_stand_in_peaks_at_the_flicker_floor() -> None:
     """allantools (data_type='freq') on a simulated Gauss-Markov record: peak 0.664 B near 1.89 tau_c."""
     import allantools
 
-    from filters.kalman_colored import gauss_markov_for_bias_instability
+    from filters.kalman_colored_plant import gauss_markov_for_bias_instability
 
     b_dph, tau_c, fs = 40.0, 0.5, 100.0
     s = gauss_markov_for_bias_instability(b_dph, tau_c)

@@ -21,7 +21,7 @@ from mujoco import batch as mjbatch
 from controllers.linear_loop import AxisLoop, LoopReport
 from controllers.pi import DesignError, check_design, design_pi
 from filters.base import Denoiser, LTIDenoiser
-from filters.kalman_colored import PlantContext, feedback_path
+from filters.kalman_colored_plant import PlantContext, feedback_path
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.errors import ScenarioError
 from models.base_motion import base_motion

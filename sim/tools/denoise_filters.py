@@ -24,7 +24,8 @@ from pydantic import ValidationError
 
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_params_from_ar
-from filters.kalman_colored import ColoredPlantParams, run_lti
+from filters.kalman_colored_model import ColoredPlantParams
+from filters.lti_run import run_lti
 from filters.registry import REGISTRY
 from models.base.errors import ScenarioError
 from models.gyro import ARNoise

@@ -40,13 +40,9 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from filters.kalman_colored import (
-    ColoredPlantParams,
-    KalmanColoredDenoiser,
-    KalmanColoredParams,
-    build_model,
-    simulate_model,
-)
+from filters.kalman_colored import KalmanColoredDenoiser
+from filters.kalman_colored_checks import simulate_model
+from filters.kalman_colored_model import ColoredPlantParams, KalmanColoredParams, build_model
 from filters.wavelet_causal import frequency_response
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import gyro_error
