@@ -20,9 +20,9 @@ from mujoco import batch as mjbatch
 
 from filters.base import Denoiser
 from models.base.axes import AXES
-from models.disturbance import base_motion
+from models.base_motion import base_motion
 from models.gimbal import BASE_JOINTS
-from models.gyro import gyro_error
+from models.gyro_signal import gyro_error
 from sim.core import kernel
 from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved
 from sim.core.scenario import Scenario

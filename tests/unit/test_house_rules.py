@@ -27,14 +27,7 @@ MAX_LINES = 500
 #: import or one out of models.base, ``"lines <path>"`` for a module over MAX_LINES.
 KNOWN_EXCEPTIONS: list[str] = [
     "lines controllers/predict.py",  # being fixed in issue 8
-    "lines filters/kalman_colored.py",  # being fixed in issue 8
-    "lines models/characterisation/allan_fit.py",  # being fixed in issue 8
-    "lines models/disturbance.py",  # being fixed in issue 8
-    "lines models/gyro.py",  # being fixed in issue 8
-    "lines sim/output/recording.py",  # being fixed in issue 8
     "lines sim/studies/analyze.py",  # being fixed in issue 8
-    "lines sim/tools/denoise.py",  # being fixed in issue 8
-    "lines sim/tools/fitgyro.py",  # being fixed in issue 8
 ]
 
 
