@@ -31,13 +31,14 @@ the load.  Coulomb friction is not in the linear model (it is a nonlinearity).
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import control
 import numpy as np
 import scipy.linalg
 
+# freq_resp and freq_resp_batch live in controllers.freq; still importable from here
+from controllers.freq import bandwidth_peak, freq_resp, freq_resp_batch, margins  # noqa: F401
 from models.gimbal import AxisPlant, MotorParams
 
 __all__ = [
@@ -323,25 +324,18 @@ class AxisLoop:
         # states (the command system carries a second plant copy whose modes cancel)
         poles_z = list(np.linalg.eigvals(np.asarray(cls["sensitivity"].A, float)).astype(complex))
         poles_s = [complex(np.log(p) / t) if abs(p) > 1e-12 else complex(-np.inf) for p in poles_z]
-        # An ideal rate loop tracks with unit gain: the bandwidth is where |T| falls below
-        # -3 dB (re 1) above its resonance, the peak is max |T| re 1.  (A cable spring puts
-        # a zero at DC, so the DC gain is no reference.)
+        # figures re unit gain (controllers.freq.bandwidth_peak) on a grid up to Nyquist
         w = np.logspace(-1, math.log10(math.pi / t * 0.999), 4000)
-        mag = np.abs(freq_resp(cl, w))
-        i_pk = int(np.argmax(mag))
-        below = np.nonzero(mag[i_pk:] < 1 / math.sqrt(2))[0]
-        bw = float(w[i_pk + below[0]] / (2 * math.pi)) if below.size else float("nan")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            gm, pm, wcg, wcp = control.margin(self.open_loop())
+        bp = bandwidth_peak(w / (2 * math.pi), freq_resp(cl, w))
+        mg = margins(self.open_loop())
         return LoopReport(
             poles_z=poles_z,
             poles_s=poles_s,
-            bandwidth_hz=bw,
-            resonance_peak_db=float(20 * np.log10(mag.max())),
-            phase_margin_deg=float(pm),
-            gain_margin_db=float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf"),
-            crossover_hz=float(wcp / (2 * math.pi)),
+            bandwidth_hz=bp["bandwidth_hz"],
+            resonance_peak_db=bp["resonance_peak_db"],
+            phase_margin_deg=mg["phase_margin_deg"],
+            gain_margin_db=mg["gain_margin_db"],
+            crossover_hz=mg["crossover_hz"],
             kp=self.kp,
             ki=self.ki,
         )
@@ -350,17 +344,6 @@ class AxisLoop:
         """Numerator and denominator of ``G_fb`` (for the design)."""
         g = control.ss2tf(self._parts()[1])
         return np.asarray(g.num[0][0], float), np.asarray(g.den[0][0], float)
-
-
-def freq_resp(sys: control.StateSpace, w_rad_s: np.ndarray) -> np.ndarray:
-    """Complex frequency response of a discrete SISO system at ``w`` (rad/s)."""
-    z = np.exp(1j * np.asarray(w_rad_s, float) * sys.dt)
-    a, b, c, d = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
-    n = a.shape[0]
-    if n == 0:
-        return np.full(z.shape, d[0, 0], dtype=complex)
-    eye = np.eye(n)
-    return np.array([(c @ np.linalg.solve(zz * eye - a, b))[0, 0] + d[0, 0] for zz in np.atleast_1d(z)])
 
 
 def modal_step_shares(sys: control.StateSpace) -> tuple[np.ndarray, np.ndarray]:
@@ -818,32 +801,3 @@ def loop_system(
     C[4], D[4] = yf_x[0], yf_w[0]
     sys = control.ss(A, B, C, D, t)
     return LoopSystem(sys, ("r", "n") + EXT_INPUTS, ("y", "dtheta", "rel", "uc", "yf"))
-
-
-def freq_resp_batch(sys: control.StateSpace, f_hz: np.ndarray, chunk: int = 8192) -> np.ndarray:
-    """Frequency response ``(nf, ny, nu)`` of a discrete system at ``f_hz``.
-
-    Complex Schur form ``A = Q T Q^H`` (backward stable, defective ``A`` included: delay
-    chains, cancelled integrators), then ``(zI - T) x = Q^H B`` by back substitution,
-    vectorised over the frequencies.
-    """
-    a, b, c, d = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
-    f = np.asarray(f_hz, float)
-    z = np.exp(2j * math.pi * f * sys.dt)
-    n = a.shape[0]
-    out = np.empty((f.size, c.shape[0], b.shape[1]), complex)
-    if n == 0:
-        out[:] = d
-        return out
-    tt, q = scipy.linalg.schur(a, output="complex")
-    qb = q.conj().T @ b
-    cq = c @ q
-    diag = np.diag(tt)
-    for i0 in range(0, f.size, chunk):
-        zz = z[i0 : i0 + chunk]
-        x = np.empty((zz.size, n, b.shape[1]), complex)
-        for i in range(n - 1, -1, -1):
-            rhs = qb[i][None, :] + np.einsum("j,fjk->fk", tt[i, i + 1 :], x[:, i + 1 :, :])
-            x[:, i, :] = rhs / (zz - diag[i])[:, None]
-        out[i0 : i0 + chunk] = np.einsum("ij,fjk->fik", cq, x) + d
-    return out
