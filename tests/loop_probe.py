@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from controllers.linear_loop import freq_resp
+from controllers.freq import freq_resp, phasors
 from sim.core import kernel
 from sim.core.runner import build, simulate
 from sim.core.scenario import load_scenario
@@ -88,11 +88,9 @@ def freq_pair(path: str, sets: list[str], freqs: list[float], amp_dps: float = 0
     t = np.arange(res.cmd.shape[0]) / scn.control_hz
     k0 = int(round(settle_s * scn.control_hz))
     tt = t[k0:]
-    x = np.column_stack([fn(2 * np.pi * f * tt) for f in freqs for fn in (np.sin, np.cos)] + [np.ones_like(tt)])
     out = {}
     for a, axis in enumerate(AXES):
-        c = np.linalg.lstsq(x, res.rec[k0:, 0, kernel.R_TRUE + a], rcond=None)[0]
-        h_sim = np.array([complex(c[2 * i], c[2 * i + 1]) for i in range(len(freqs))]) / math.radians(amp_dps)
+        h_sim = phasors(res.rec[k0:, 0, kernel.R_TRUE + a], tt, freqs, trend=False) / math.radians(amp_dps)
         h_lin = freq_resp(b.loops[axis].closed_loop()["command"], 2 * np.pi * np.asarray(freqs))
         out[axis] = (h_sim, h_lin)
     return out

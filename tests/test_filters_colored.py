@@ -12,7 +12,8 @@ import pytest
 from filterpy.kalman import KalmanFilter
 from scipy.signal import lfilter as scipy_lfilter
 
-from controllers.linear_loop import AxisLoop, freq_resp
+from controllers.freq import freq_resp
+from controllers.linear_loop import AxisLoop
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_from_ar
 from filters.kalman_colored import (

@@ -19,43 +19,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from controllers.linear_loop import freq_resp
+from controllers.freq import bandwidth_peak, freq_resp, margins_from_data, phasors, sine_grid
 from sim.core import kernel
 from sim.core.runner import Built, build, simulate
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
 
-__all__ = ["identify_denoiser", "margins_from_loop", "SWEEP_HZ"]
+__all__ = ["identify_denoiser", "SWEEP_HZ"]
 
 #: Multisine lines (Hz): log-spaced from 1 to 200 Hz, nudged to whole periods of 1 s.
-SWEEP_HZ = np.unique(np.round(np.logspace(0, math.log10(200), 16)))
-
-
-def _phasors(x: np.ndarray, t: np.ndarray, freqs: np.ndarray) -> np.ndarray:
-    """Least-squares complex amplitudes (sin reference) of ``x (n, runs)`` at ``freqs``."""
-    cols = [fn(2 * np.pi * f * t) for f in freqs for fn in (np.sin, np.cos)] + [np.ones_like(t), t]
-    a = np.column_stack(cols)
-    c, *_ = np.linalg.lstsq(a, x, rcond=None)
-    return c[0 : 2 * len(freqs) : 2] + 1j * c[1 : 2 * len(freqs) : 2]
-
-
-def margins_from_loop(f_hz: np.ndarray, loop: np.ndarray) -> dict[str, float]:
-    """Crossover, phase margin and gain margin of a loop transfer sampled at ``f_hz``."""
-    mag = np.abs(loop)
-    ph = np.unwrap(np.angle(loop))
-    out = {"crossover_hz": math.nan, "phase_margin_deg": math.nan, "gain_margin_db": math.inf}
-    i = np.nonzero((mag[:-1] >= 1) & (mag[1:] < 1))[0]
-    if i.size:
-        j = i[0]
-        w = (0 - np.log(mag[j])) / (np.log(mag[j + 1]) - np.log(mag[j]))
-        out["crossover_hz"] = float(np.exp(np.log(f_hz[j]) + w * (np.log(f_hz[j + 1]) - np.log(f_hz[j]))))
-        phc = ph[j] + w * (ph[j + 1] - ph[j])
-        out["phase_margin_deg"] = float(np.degrees(phc) + 180.0 - 360.0 * np.round((np.degrees(phc) + 180) / 360 - 0.5))
-    k = np.nonzero(np.diff(np.floor((ph + np.pi) / (2 * np.pi))) != 0)[0]
-    if k.size:
-        j = k[0]
-        out["gain_margin_db"] = float(-20 * np.log10(0.5 * (mag[j] + mag[j + 1])))
-    return out
+SWEEP_HZ = sine_grid(1.0, 200.0, 16, 1.0)
 
 
 def identify_denoiser(
@@ -68,8 +41,10 @@ def identify_denoiser(
 ) -> dict[str, dict]:
     """Identify the in-loop denoiser of ``built`` and the loop figures it leaves.
 
-    Returns per axis: ``f_hz``, ``D`` (identified, complex), and ``phase_margin_deg``,
-    ``gain_margin_db``, ``crossover_hz``, ``bandwidth_hz`` of ``L = G_fb C D``.
+    Returns per axis: ``f_hz``, ``D`` (identified, complex), and the figures of
+    ``L = G_fb C D`` and ``T`` (``controllers.freq.margins_from_data`` and
+    ``bandwidth_peak`` on a dense grid): ``phase_margin_deg``, ``gain_margin_db``,
+    ``crossover_hz``, ``phase_crossover_hz``, ``bandwidth_hz``, ``resonance_peak_db``.
     """
     freqs = SWEEP_HZ if freqs is None else np.asarray(freqs, float)
     freqs = freqs[freqs < built.scenario.control_hz / 2.5]
@@ -96,23 +71,20 @@ def identify_denoiser(
     out = {}
     dense = np.logspace(math.log10(freqs[0]), math.log10(freqs[-1]), 2000)
     for a, axis in enumerate(AXES):
-        raw = _phasors(res.rec[k0:n, ok, kernel.R_RAW + a], t, freqs).mean(axis=1)
-        flt = _phasors(res.rec[k0:n, ok, kernel.R_FILT + a], t, freqs).mean(axis=1)
+        raw = phasors(res.rec[k0:n, ok, kernel.R_RAW + a], t, freqs).mean(axis=1)
+        flt = phasors(res.rec[k0:n, ok, kernel.R_FILT + a], t, freqs).mean(axis=1)
         d = flt / raw
         mag_db = np.interp(np.log(dense), np.log(freqs), 20 * np.log10(np.abs(d)))
         ph = np.interp(np.log(dense), np.log(freqs), np.unwrap(np.angle(d)))
         d_dense = 10 ** (mag_db / 20) * np.exp(1j * ph)
         loop0 = replace(b2.loops[axis], denoiser=None)
         l_dense = freq_resp(loop0.open_loop(), 2 * np.pi * dense) * d_dense
-        fig = margins_from_loop(dense, l_dense)
+        fig = margins_from_data(dense, l_dense)
         p_true, _ = loop0._parts()
         k = loop0.comp * loop0.k_vs * loop0.amp_gain()
         c = freq_resp(loop0.pi_ss(), 2 * np.pi * dense)
         tcl = freq_resp(p_true, 2 * np.pi * dense) * k * c / (1 + l_dense)
-        mag = np.abs(tcl)
-        i_pk = int(np.argmax(mag))
-        below = np.nonzero(mag[i_pk:] < 1 / math.sqrt(2))[0]
-        fig["bandwidth_hz"] = float(dense[i_pk + below[0]]) if below.size else math.nan
+        fig.update(bandwidth_peak(dense, tcl))
         out[axis] = {"f_hz": freqs, "D": d, **fig}
     return out
 

@@ -55,6 +55,7 @@ import yaml
 from pydantic import ValidationError
 from scipy import signal
 
+from controllers.freq import phasors
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_params_from_ar
 from filters.kalman_colored import (
@@ -273,12 +274,6 @@ def _spans(mask: np.ndarray, min_len: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(e[::2], e[1::2], strict=True) if b - a >= min_len]
 
 
-def _sine_phasor(y: np.ndarray, t: np.ndarray, f: float) -> complex:
-    basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
-    (s, c, _), *_ = np.linalg.lstsq(basis, y, rcond=None)
-    return complex(s, c)
-
-
 def _read_columns(file: Path, names: list[str]) -> dict[str, np.ndarray]:
     """Columns of a (gzipped) CSV as floats, NaN allowed (``read_record`` has checked the file)."""
     raw = Path(file).read_bytes()
@@ -422,7 +417,8 @@ def _synthetic(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantP
     sel = t >= 2.0
     res.dynamic_trace = {"t_s": t.tolist(), "truth": truth.tolist(), "raw": x.tolist()}
     for label, y in [("raw", x)] + _outputs(dens, x, u):
-        ph = _sine_phasor(y[sel], t[sel], DYNAMIC_HZ) / _sine_phasor(truth[sel], t[sel], DYNAMIC_HZ)
+        ph_y, ph_truth = (phasors(v[sel], t[sel], [DYNAMIC_HZ], trend=False)[0] for v in (y, truth))
+        ph = ph_y / ph_truth
         e = (y - truth)[sel]
         res.dynamic.append(
             {
