@@ -244,7 +244,7 @@ def analyze(
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
     from sim.core.scenario import load_scenario
-    from sim.studies.analyze import analyze_main
+    from sim.output.analyze_report import analyze_main
 
     try:
         dest = out or Path("out") / f"{load_scenario(scenario, set_ or []).name}-analyze"

@@ -21,13 +21,14 @@ import math
 import numpy as np
 import pytest
 
-from controllers.linear_loop import freq_resp
+from controllers.freq import freq_resp
 from models.base.errors import ScenarioError
 from sim.core.results import predictions, run_metrics
 from sim.core.runner import build, simulate
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
-from sim.studies.analyze import analyze, analyze_main, measure_isolation
+from sim.output.analyze_report import analyze_main
+from sim.studies.analyze import analyze, measure_isolation
 from sim.studies.stats import mean_ci
 
 OFF = ["gimbal.friction.azimuth.coulomb_nm=0", "gimbal.friction.elevation.coulomb_nm=0"]

@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from controllers.freq import bandwidth_peak, freq_resp, freq_resp_batch, margins_from_data
 from controllers.isolation import base_couplings
-from controllers.linear_loop import freq_resp, freq_resp_batch, loop_system
+from controllers.linear_loop import loop_system
 from controllers.predict import (
     drift_weight,
     exposure_weight,
@@ -31,7 +32,7 @@ from controllers.predict import (
 from models.gyro import GyroConfig, gyro_error, resolve_gyro
 from sim.core.runner import build
 from sim.core.scenario import load_scenario
-from sim.studies.analyze import bandwidth_from_response, margins_from_response, prediction_flags
+from sim.studies.analyze import prediction_flags
 
 GYROS = {
     "white_physics": ({"noise": {"model": "ieee", "noise_density_dps_rthz": 0.02}}, 4000, 1000),
@@ -244,8 +245,8 @@ def test_margins_from_response_on_the_model() -> None:
     f = np.geomspace(0.5, 450, 400)
     for loop in b.loops.values():
         rep = loop.report()
-        m = margins_from_response(f, freq_resp(loop.open_loop(), 2 * np.pi * f))
-        bw = bandwidth_from_response(f, freq_resp(loop.closed_loop()["command"], 2 * np.pi * f))
+        m = margins_from_data(f, freq_resp(loop.open_loop(), 2 * np.pi * f))
+        bw = bandwidth_peak(f, freq_resp(loop.closed_loop()["command"], 2 * np.pi * f))
         assert m["crossover_hz"] == pytest.approx(rep.crossover_hz, rel=2e-3)
         assert m["phase_margin_deg"] == pytest.approx(rep.phase_margin_deg, abs=0.1)
         assert m["gain_margin_db"] == pytest.approx(rep.gain_margin_db, abs=0.05)
