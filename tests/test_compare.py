@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from sim.core.trace import AXES
+from sim.output.compare_report import write_outputs
 from sim.output.recording import entity_prefix, read_recording_summary
-from sim.studies.compare import run_compare, write_outputs
+from sim.studies.compare import run_compare
 
 P = Path("scenarios/compare_paper.yaml")
 

@@ -1,7 +1,8 @@
-"""The terminal side of ``losim compare``: rich tables and a progress bar."""
+"""The output side of ``losim compare``: rich tables, a progress bar and the files it writes."""
 
 from __future__ import annotations
 
+import csv
 import sys
 from pathlib import Path
 
@@ -9,11 +10,11 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from sim.core.results import atomic_dir
+from sim.core.results import atomic_dir, write_json
 from sim.core.trace import AXES
-from sim.studies.compare import CompareResult, check_denoisers, run_compare, write_outputs
+from sim.studies.compare import CompareResult, check_denoisers, run_compare
 
-__all__ = ["compare_tables", "compare_main"]
+__all__ = ["compare_tables", "compare_main", "write_outputs"]
 
 _SHOW = (
     ("jitter_rms_urad", "jitter µrad"),
@@ -60,6 +61,35 @@ def compare_tables(cr: CompareResult) -> list[Table]:
             t.add_row(den, *cells)
         out.append(t)
     return out
+
+
+def write_outputs(cr: CompareResult, out: Path) -> None:
+    """compare.csv, summary.json, PNGs and the side-by-side rerun recording into ``out``."""
+    from sim.output.plots import plot_boxes, plot_psd
+
+    rows = []
+    for den, run in cr.runs.items():
+        for m in run.metrics:
+            for axis in AXES:
+                row = {"denoiser": den, "seed": m["seed"], "axis": axis, "status": m["status"]}
+                row.update({k: v for k, v in m["axes"][axis].items() if k != "predicted"})
+                rows.append(row)
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with open(out / "compare.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    write_json(out / "summary.json", cr.summary)
+    plot_psd(cr, out / "los_psd.png")
+    plot_boxes(cr, out / "jitter_box.png")
+    if cr.scenario.output.recording:
+        from sim.output.recording import write_recording
+
+        i = min(cr.scenario.output.record_seed_index, len(cr.seeds) - 1)
+        traces = {den: run.result.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}
+        write_recording(out / "recording.rrd", traces)
 
 
 def compare_main(path: Path, denoisers: list[str], n_seeds: int, sets: list[str], out: Path | None) -> int:

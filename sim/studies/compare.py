@@ -9,12 +9,12 @@ with its transfer function in the loop.
 
 Per axis and metric: mean with its 95 % t-interval over the seeds, and the paired
 difference to ``none`` (the first denoiser when ``none`` is absent) with its interval.
-Drift, whose sign is random, is reported as its RMS over the seeds.
+Drift, whose sign is random, is reported as its RMS over the seeds.  The tables and the
+files (``compare.csv``, ``summary.json``, PNGs, recording) are ``sim.output.compare_report``.
 """
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +23,7 @@ import numpy as np
 
 from filters.base import LTIDenoiser
 from models.base.errors import ScenarioError
-from sim.core.results import run_metrics, write_json
+from sim.core.results import run_metrics
 from sim.core.runner import Built, SimResult, build, simulate
 from sim.core.scenario import Scenario, load_scenario
 from sim.core.trace import AXES
@@ -181,35 +181,6 @@ def summarise(cr: CompareResult) -> dict:
             d["axes"][axis] = ax
         out["denoisers"][den] = d
     return out
-
-
-def write_outputs(cr: CompareResult, out: Path) -> None:
-    """compare.csv, summary.json, PNGs and the side-by-side rerun recording into ``out``."""
-    from sim.output.plots import plot_boxes, plot_psd
-
-    rows = []
-    for den, run in cr.runs.items():
-        for m in run.metrics:
-            for axis in AXES:
-                row = {"denoiser": den, "seed": m["seed"], "axis": axis, "status": m["status"]}
-                row.update({k: v for k, v in m["axes"][axis].items() if k != "predicted"})
-                rows.append(row)
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    with open(out / "compare.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-    write_json(out / "summary.json", cr.summary)
-    plot_psd(cr, out / "los_psd.png")
-    plot_boxes(cr, out / "jitter_box.png")
-    if cr.scenario.output.recording:
-        from sim.output.recording import write_recording
-
-        i = min(cr.scenario.output.record_seed_index, len(cr.seeds) - 1)
-        traces = {den: run.result.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}
-        write_recording(out / "recording.rrd", traces)
 
 
 def check_denoisers(denoisers: list[str], file: Path) -> None:
