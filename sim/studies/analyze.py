@@ -13,7 +13,8 @@ The study (this module) computes, for a scenario:
   frequency sets);
 * the predicted LOS jitter, exposure jitter, LOS random walk, drift and rate error
   (``controllers.predict``), the jitter budget per source, and the cumulative PSD of the
-  LOS error;
+  LOS error.
+
 The loop figures (margins, crossover, bandwidth, peak), the phasor fits and the frequency
 lines are ``controllers.freq``'s, for the model and the identified responses alike.
 Printing and the files of ``DIR`` (``analyze.json``, ``isolation.csv``, ``budget.csv``,
