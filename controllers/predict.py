@@ -427,8 +427,6 @@ def _inapplicable(cfg_denoiser_lti: bool, scn, loops: dict | None = None) -> lis
     why = []
     if not cfg_denoiser_lti:
         why.append(f"denoiser '{scn.denoiser.name}' is not LTI")
-    elif loops and any(getattr(lp, "denoiser_path", None) is not None for lp in loops.values()):
-        why.append(f"denoiser '{scn.denoiser.name}' also takes the motor drive (not in the extended loop model)")
     if scn.command.steps or scn.command.sines:
         why.append("a rate command is given (the prediction is for stabilisation, command 0)")
     if scn.disturbance.base_rate.profile_csv is not None:

@@ -62,7 +62,7 @@ class PlantContext:
 
     @classmethod
     def from_built(cls, built: Any) -> PlantContext:
-        """From a ``sim.core.runner.Built`` (its loops carry plant, motor and amplifier)."""
+        """From a ``sim.core.resolve.Resolved`` (its loops carry plant, motor and amplifier)."""
         return cls(
             plants={a: built.loops[a].plant for a in built.loops},
             motors={a: built.loops[a].motor for a in built.loops},

@@ -13,7 +13,7 @@ from filterpy.kalman import KalmanFilter
 from scipy.signal import lfilter as scipy_lfilter
 
 from controllers.blocks.standard import standard_loop
-from controllers.linear_loop import freq_resp
+from controllers.freq import freq_resp
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_from_ar
 from filters.kalman_colored import KalmanColoredDenoiser
