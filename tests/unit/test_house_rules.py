@@ -27,7 +27,6 @@ MAX_LINES = 500
 #: import or one out of models.base, ``"lines <path>"`` for a module over MAX_LINES.
 KNOWN_EXCEPTIONS: list[str] = [
     "lines controllers/predict.py",  # being fixed in issue 8
-    "lines sim/studies/analyze.py",  # being fixed in issue 8
 ]
 
 
