@@ -45,15 +45,13 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 @app.command()
 def validate(scenario: Path, set_: SetOpt = None) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
-    from sim.core.resolve import resolve
-    from sim.core.scenario import load_scenario
+    from sim import api
 
     try:
-        scn = load_scenario(scenario, set_ or [])
-        built = resolve(scn, scenario)
+        built = api.resolve(scenario, set_ or [])
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
-    typer.echo(f"{scenario}: ok ({built.scenario.name}, {scn.n_ticks} ticks)")
+    typer.echo(f"{scenario}: ok ({built.scenario.name}, {built.n_ticks} ticks)")
     for axis, r in built.reports.items():
         poles = ", ".join(
             "z=0 (delay)" if not np.isfinite(p.real) else f"{p.real:.4g}{p.imag:+.4g}j" for p in r.poles_s

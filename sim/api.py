@@ -1,0 +1,431 @@
+"""losim as a library: ``load -> resolve -> simulate -> metrics / predict``, and ``write``.
+
+The command line is a thin layer over these functions (``losim run`` is
+:func:`resolve`, :func:`simulate`, :func:`write` and a printed table), so a script gets
+the same numbers as ``metrics.json``, as objects::
+
+    from sim import api
+
+    res = api.resolve("scenarios/quickstart.yaml", sets=["duration_s=3"])
+    run = api.simulate(res, seeds=2)
+    run.metrics[0].azimuth.jitter_rms_urad      # µrad
+    run.los_error_urad                           # (n, runs, 2), µrad
+    api.predict(res).azimuth.jitter_rms_urad     # the linear model's figure, µrad
+
+Units are in the names (``_urad``, ``_dps``, ``_s``); SI arrays (``Run.result``) are
+rad, rad/s, s.  See docs/api.md.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from controllers.predict import METRICS as PREDICTED_KEYS
+from controllers.predict import Prediction as ModelPrediction
+from models.base.errors import ScenarioError
+from sim.core.resolve import Resolved
+from sim.core.runner import SimResult
+from sim.core.scenario import Scenario
+from sim.core.trace import AXES, RunTrace
+
+__all__ = [
+    "load",
+    "resolve",
+    "simulate",
+    "predict",
+    "write",
+    "Run",
+    "RunMetrics",
+    "AxisMetrics",
+    "PredictedMetrics",
+    "Prediction",
+    "check_out_dir",
+    "METRIC_KEYS",
+    "PREDICTED_KEYS",
+]
+
+#: The per-axis metrics of a run (``sim.core.metrics.axis_metrics``), units in the names.
+METRIC_KEYS = (
+    "jitter_rms_urad",
+    "exposure_jitter_rms_urad",
+    "peak_urad",
+    "drift_urad_per_s",
+    "los_random_walk_urad_rts",
+    "rate_error_rms_dps",
+    "rate_error_var_dps2",
+    "gyro_noise_var_dps2",
+    "rate_noise_ratio",
+)
+
+
+# ----------------------------------------------------------------------------- the steps
+
+
+def load(path: str | Path, sets: Iterable[str] = ()) -> Scenario:
+    """Read and validate a scenario file, each ``KEY=VALUE`` of ``sets`` applied first
+    (as ``--set``); raise :class:`models.base.errors.ScenarioError`."""
+    from sim.core.scenario import load_scenario
+
+    return load_scenario(Path(path), list(sets))
+
+
+def resolve(scenario: Scenario | str | Path, sets: Iterable[str] = (), *, file: str | Path | None = None) -> Resolved:
+    """Resolve a scenario (a :class:`Scenario` or a file path) once: presets, plants,
+    designed PI gains, the loop's blocks and reports (``Resolved.reports[axis]``).
+
+    A path is loaded with ``sets`` applied.  A :class:`Scenario` takes no ``sets`` (load
+    it with them); pass ``file`` so that its relative paths (``gimbal.model_file``, a
+    base-rate CSV) resolve beside it and errors name it.
+    """
+    from sim.core.resolve import resolve as _resolve
+
+    sets = list(sets)
+    if isinstance(scenario, Scenario):
+        if sets:
+            raise TypeError("resolve(Scenario, sets): apply the sets when loading: load(path, sets)")
+        return _resolve(scenario, Path(file) if file is not None else None)
+    path = Path(scenario)
+    return _resolve(load(path, sets), path)
+
+
+def simulate(resolved: Resolved, seeds: int | Sequence[int] | None = None, *, full_record: bool = False) -> Run:
+    """Run the closed loop as one batch and return a :class:`Run`.
+
+    ``seeds``: ``None`` runs the scenario's ``seed``; an int ``n`` runs ``seed .. seed+n-1``
+    (``losim run --seeds n``); a sequence runs exactly those seeds.  ``full_record`` also
+    records the poses, base motion and motor torque (needed by :meth:`Run.trace` and by
+    :func:`write` when the scenario writes a recording).
+    """
+    from sim.core.runner import simulate as _simulate
+
+    if not isinstance(resolved, Resolved):
+        raise TypeError(f"simulate() takes a Resolved (from resolve()), not {type(resolved).__name__}")
+    base = resolved.scenario.seed
+    if seeds is None:
+        seeds = [base]
+    elif isinstance(seeds, (int, np.integer)):
+        if seeds < 1:
+            raise ValueError("simulate(seeds=n) needs n >= 1")
+        seeds = [base + i for i in range(int(seeds))]
+    else:
+        seeds = [int(s) for s in seeds]
+        if not seeds:
+            raise ValueError("simulate(seeds=[]) : give at least one seed")
+    return Run(_simulate(resolved, seeds, full_record=full_record))
+
+
+def predict(resolved: Resolved) -> Prediction:
+    """The linear model's predictions of the metrics (``controllers.predict``), for the
+    scenario's full duration; ``applies`` is false (with ``reasons``) where it does not
+    apply (a non-LTI denoiser, a rate command, a CSV base-rate profile, a user MJCF)."""
+    from controllers.predict import predict_built
+
+    p = predict_built(resolved)
+    axes = {a: PredictedMetrics.from_dict(ap.metrics) for a, ap in p.axes.items()} if p.applies else {}
+    return Prediction(
+        applies=p.applies,
+        reasons=tuple(p.reasons),
+        azimuth=axes.get("azimuth"),
+        elevation=axes.get("elevation"),
+        detail=p,
+    )
+
+
+def write(run: Run, out_dir: str | Path) -> Path:
+    """Write ``out_dir/metrics.json`` (:meth:`Run.metrics_dict`) and, when the scenario's
+    ``output.recording`` is on, ``out_dir/recording.rrd``, atomically (a hidden temporary
+    folder beside ``out_dir`` replaces it when everything is written), as ``losim run``
+    does.  Return ``out_dir``."""
+    from dataclasses import replace
+
+    from sim.core.results import atomic_dir, write_json
+    from sim.output.recording import write_recording
+
+    out = Path(out_dir)
+    check_out_dir(out)
+    res = run.result
+    scn = run.scenario
+    if scn.output.recording and res.rec.shape[2] <= res.built.layout.n_rec_base:
+        raise ValueError(
+            "write(): the scenario records (output.recording) but the run has no full record; "
+            "simulate(..., full_record=True) or set output.recording=false"
+        )
+    doc = run.metrics_dict()
+    with atomic_dir(out) as tmp:
+        write_json(tmp / "metrics.json", doc)
+        if scn.output.recording:
+            i = min(scn.output.record_seed_index, len(res.seeds) - 1)
+            # a diverged run is recorded up to (not including) the tick it diverged at:
+            # that tick and the ones after it hold non-finite or blank (zero) rows
+            n_rec = res.n_done if res.status[i] < 0 else min(res.n_done, int(res.status[i]))
+            if n_rec > 1:
+                write_recording(tmp / "recording.rrd", {scn.denoiser.name: replace(res, n_done=n_rec).trace(i)})
+    return out
+
+
+def check_out_dir(out: str | Path) -> None:
+    """Refuse an output folder that cannot be created, without creating anything
+    (:class:`ScenarioError` naming it)."""
+    out = Path(out)
+    p = out.absolute()
+    if p.exists() and not p.is_dir():
+        raise ScenarioError(out, "", "--out names a file; it must be a folder (it is replaced as a whole)")
+    anc = p.parent
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ScenarioError(out, "", f"--out: {anc} is a file, not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ScenarioError(out, "", f"--out: no permission to write in {anc}")
+
+
+# ----------------------------------------------------------------------------- result objects
+
+
+def _opt(v) -> float | None:
+    return None if v is None else float(v)
+
+
+@dataclass(frozen=True)
+class PredictedMetrics:
+    """The linear model's figures for one axis (``sim.core.metrics`` units); ``None``
+    where the model gives none.  ``drift_rms_urad_per_s`` is the RMS over seeds of
+    ``drift_urad_per_s`` (whose mean is zero); the peak is not predicted."""
+
+    jitter_rms_urad: float | None = None
+    exposure_jitter_rms_urad: float | None = None
+    los_random_walk_urad_rts: float | None = None
+    drift_rms_urad_per_s: float | None = None
+    rate_error_rms_dps: float | None = None
+    rate_error_var_dps2: float | None = None
+    gyro_noise_var_dps2: float | None = None
+    rate_noise_ratio: float | None = None
+
+    @classmethod
+    def from_dict(cls, d: dict[str, float]) -> PredictedMetrics:
+        return cls(**{k: _opt(d.get(k)) for k in PREDICTED_KEYS})
+
+    def as_dict(self) -> dict[str, float]:
+        """The figures given, as in ``metrics.json``'s ``predicted``."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+
+
+@dataclass(frozen=True)
+class AxisMetrics:
+    """Every metric of one axis of one run (``sim.core.metrics``; units in the names).
+
+    The metrics are ``None`` for a diverged run (or one too short for the warm-up and a
+    window); ``predicted`` is the linear model's figures where it applies, else ``None``.
+    """
+
+    jitter_rms_urad: float | None = None
+    exposure_jitter_rms_urad: float | None = None
+    peak_urad: float | None = None
+    drift_urad_per_s: float | None = None
+    los_random_walk_urad_rts: float | None = None
+    rate_error_rms_dps: float | None = None
+    rate_error_var_dps2: float | None = None
+    gyro_noise_var_dps2: float | None = None
+    rate_noise_ratio: float | None = None
+    predicted: PredictedMetrics | None = None
+
+    @classmethod
+    def from_dict(cls, d: dict) -> AxisMetrics:
+        pred = d.get("predicted")
+        return cls(
+            **{k: _opt(d.get(k)) for k in METRIC_KEYS},
+            predicted=PredictedMetrics.from_dict(pred) if pred else None,
+        )
+
+    def as_dict(self) -> dict:
+        """As in ``metrics.json``'s ``axes.<axis>``."""
+        d = {k: getattr(self, k) for k in METRIC_KEYS if getattr(self, k) is not None}
+        if self.predicted is not None:
+            d["predicted"] = self.predicted.as_dict()
+        return d
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The metrics of one run (one seed): ``status`` ``"ok"`` or ``"diverged"`` (then
+    ``time_s``, the time it diverged at, s, and ``reason``) and one :class:`AxisMetrics`
+    per axis (``run.azimuth``, ``run.elevation``, or ``run["azimuth"]``)."""
+
+    seed: int
+    status: str
+    azimuth: AxisMetrics
+    elevation: AxisMetrics
+    time_s: float | None = None
+    reason: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def axes(self) -> dict[str, AxisMetrics]:
+        return {a: getattr(self, a) for a in AXES}
+
+    def __getitem__(self, axis: str) -> AxisMetrics:
+        if axis not in AXES:
+            raise KeyError(axis)
+        return getattr(self, axis)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RunMetrics:
+        return cls(
+            seed=int(d["seed"]),
+            status=d["status"],
+            time_s=d.get("time_s"),
+            reason=d.get("reason"),
+            **{a: AxisMetrics.from_dict(d["axes"][a]) for a in AXES},
+        )
+
+    def as_dict(self) -> dict:
+        """As one element of ``metrics.json``'s ``runs``."""
+        d: dict = {"seed": self.seed, "status": self.status}
+        if not self.ok:
+            d["time_s"] = self.time_s
+            d["reason"] = self.reason
+        d["axes"] = {a: getattr(self, a).as_dict() for a in AXES}
+        return d
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The linear model's predictions (:func:`predict`): per axis a
+    :class:`PredictedMetrics` (``None`` where ``applies`` is false, ``reasons`` saying
+    why); ``detail`` is the model's full answer (``controllers.predict.Prediction``: the
+    variance budget per source, the cumulative PSDs)."""
+
+    applies: bool
+    reasons: tuple[str, ...]
+    azimuth: PredictedMetrics | None
+    elevation: PredictedMetrics | None
+    detail: ModelPrediction = field(repr=False)
+
+    @property
+    def axes(self) -> dict[str, PredictedMetrics | None]:
+        return {a: getattr(self, a) for a in AXES}
+
+
+@dataclass(frozen=True)
+class Run:
+    """A simulated batch (one run per seed), after the model of python-control's
+    ``TimeResponseData``: named arrays with their units in the names.
+
+    ``result``
+        The raw :class:`sim.core.runner.SimResult` (SI; ``.signal(name)``, ``.quat``).
+    ``time_s``
+        Tick times ``(n,)``, s, of the ``n`` ticks simulated.
+    ``los_error_urad``
+        LOS error ``(n, runs, 2)``, µrad (cross-elevation "azimuth", elevation); a
+        diverged run's rows from its divergence on are not meaningful.
+    ``status``
+        Per run ``"ok"`` or ``"diverged"``; ``diverged_at_s`` the time (or ``None``).
+    ``metrics``
+        Per run a :class:`RunMetrics`; :meth:`metrics_dict` is ``metrics.json``.
+    """
+
+    result: SimResult = field(repr=False)
+
+    @property
+    def resolved(self) -> Resolved:
+        return self.result.built
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.result.built.scenario
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return tuple(self.result.seeds)
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.result.seeds)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self.result.time_s[: self.result.n_done]
+
+    @property
+    def status(self) -> tuple[str, ...]:
+        return tuple("ok" if s < 0 else "diverged" for s in self.result.status)
+
+    @property
+    def diverged_at_s(self) -> tuple[float | None, ...]:
+        hz = self.scenario.control_hz
+        return tuple(None if s < 0 else float(s / hz) for s in self.result.status)
+
+    @property
+    def ok(self) -> bool:
+        """Every run finished."""
+        return all(s == "ok" for s in self.status)
+
+    @cached_property
+    def los_error_urad(self) -> np.ndarray:
+        from sim.core.metrics import los_error_rad
+
+        n = self.result.n_done
+        return los_error_rad(self.result.quat[:n], self.result.cmd[:n], self.scenario.control_hz) * 1e6
+
+    def signal_dps(self, name: str) -> np.ndarray:
+        """A recorded rate signal ``(n, runs, 2)`` in deg/s: ``w_true`` (payload inertial
+        rate), ``g`` (gyro), ``yf`` (denoised gyro)."""
+        return np.degrees(self.result.signal(name)[: self.result.n_done])
+
+    def trace(self, i: int = 0) -> RunTrace:
+        """The :class:`RunTrace` of run ``i`` (needs ``full_record=True``)."""
+        return self.result.trace(i)
+
+    @cached_property
+    def _runs(self) -> list[dict]:
+        from sim.core.results import run_metrics
+
+        return run_metrics(self.result)
+
+    @cached_property
+    def metrics(self) -> tuple[RunMetrics, ...]:
+        return tuple(RunMetrics.from_dict(r) for r in self._runs)
+
+    def metrics_list(self) -> list[dict]:
+        """The per-run metrics as dictionaries (``metrics.json``'s ``runs``, with ``seed``)."""
+        return self._runs
+
+    def metrics_dict(self) -> dict:
+        """Exactly what ``losim run`` writes to ``metrics.json`` (before non-finite floats
+        become ``null`` and floats are rounded to 12 digits)."""
+        runs = self._runs
+        scn = self.scenario
+        one = len(runs) == 1
+        doc: dict = {
+            "scenario": scn.name,
+            "seed": scn.seed,
+            "status": "ok" if all(r["status"] == "ok" for r in runs) else "diverged",
+        }
+        if one:
+            doc.update({k: v for k, v in runs[0].items() if k != "seed"})
+        else:
+            doc["runs"] = runs
+        doc["parameters"] = parameters(self.resolved)
+        return doc
+
+
+def parameters(built: Resolved) -> dict:
+    """``metrics.json``'s ``parameters``: the resolved scenario (gyro preset merged) and
+    ``derived`` (the designed loop per axis, motor constant, axis inertias)."""
+    d = built.scenario.model_dump(mode="json")
+    d["gyro"] = built.gyro.model_dump(mode="json")
+    d["derived"] = {
+        "loops": {a: built.reports[a].as_dict() for a in AXES},
+        "motor_k_nm_per_a": {a: built.motors[a].k for a in AXES},
+        "inertia_kgm2": {a: built.loops[a].plant.inertia_kgm2 for a in AXES},
+    }
+    return d
