@@ -1,0 +1,143 @@
+"""The result objects of ``sim.api``: they hold what ``metrics.json`` holds, and a diverged
+run says so (status, time, reason) in the objects, the arrays and the dictionary."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import FrozenInstanceError
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim import api
+from sim.core.results import _clean
+
+MINIMAL = Path(__file__).parent / "data" / "scenarios" / "minimal.yaml"
+DIVERGE = [
+    "motor.amplifier.supply_v=1e4",
+    "controller.closed_loop=null",
+    "controller.gains={azimuth: {kp: 1e4, ki: 0}, elevation: {kp: 1e4, ki: 0}}",
+]
+
+
+@pytest.fixture(scope="module")
+def resolved():
+    return api.resolve(MINIMAL, sets=["output.recording=false"])
+
+
+@pytest.fixture(scope="module")
+def run(resolved):
+    return api.simulate(resolved, seeds=2)
+
+
+@pytest.fixture(scope="module")
+def diverged():
+    # seed 3 diverges within 0.2 s, seed 4 runs to the end (as losim run --seeds 2 shows)
+    return api.simulate(api.resolve(MINIMAL, sets=["output.recording=false", *DIVERGE]), seeds=[3, 4])
+
+
+def same(a, b) -> bool:
+    """Equal, NaN equal to NaN (a ratio of a zero variance is NaN)."""
+    return json.dumps(_clean(a), sort_keys=True) == json.dumps(_clean(b), sort_keys=True)
+
+
+def test_arrays_and_status(run, resolved) -> None:
+    n = resolved.n_ticks
+    assert run.seeds == (3, 4) and run.n_runs == 2
+    assert run.status == ("ok", "ok") and run.ok and run.diverged_at_s == (None, None)
+    assert run.time_s.shape == (n,) and run.time_s[1] == pytest.approx(1 / resolved.scenario.control_hz)
+    assert run.los_error_urad.shape == (n, 2, 2)
+    assert np.isfinite(run.los_error_urad).all()
+    assert run.signal_dps("w_true").shape == (n, 2, 2)
+    # the LOS error array and the jitter metric describe the same thing
+    assert 1 < run.metrics[0].azimuth.jitter_rms_urad < np.abs(run.los_error_urad[:, 0, 0]).max() * 2
+
+
+def test_metrics_objects_equal_the_metrics_json_dict(run) -> None:
+    doc = run.metrics_dict()
+    assert list(doc) == ["scenario", "seed", "status", "runs", "parameters"]
+    assert doc["status"] == "ok" and doc["scenario"] == "cli_minimal"
+    assert len(run.metrics) == 2
+    for m, d in zip(run.metrics, doc["runs"], strict=True):
+        assert same(m.as_dict(), d)
+        assert m.seed == d["seed"] and m.ok
+        for axis in ("azimuth", "elevation"):
+            a = m[axis]
+            assert a is getattr(m, axis) is m.axes[axis]
+            for k in api.METRIC_KEYS:
+                assert same(getattr(a, k), d["axes"][axis][k]), k
+            assert a.predicted is not None
+            assert same(a.predicted.as_dict(), d["axes"][axis]["predicted"])
+    with pytest.raises(FrozenInstanceError):
+        run.metrics[0].azimuth.jitter_rms_urad = 0.0
+    # one seed: the per-run keys at the top level, as losim run writes them
+    one = api.simulate(run.resolved, seeds=[run.seeds[0]]).metrics_dict()
+    assert list(one) == ["scenario", "seed", "status", "axes", "parameters"]
+    assert same(one["axes"], doc["runs"][0]["axes"])
+
+
+def test_predict_matches_the_run_predictions(run, resolved) -> None:
+    pred = api.predict(resolved)
+    assert pred.applies and pred.reasons == ()
+    for axis in ("azimuth", "elevation"):
+        got = run.metrics[0][axis].predicted
+        assert pred.axes[axis].jitter_rms_urad == pytest.approx(got.jitter_rms_urad, rel=1e-12)
+        assert pred.axes[axis].drift_rms_urad_per_s == pytest.approx(got.drift_rms_urad_per_s, rel=1e-12)
+    assert set(pred.detail.axes) == {"azimuth", "elevation"}
+    lp = api.resolve(MINIMAL, sets=["denoiser.name=wavelet-causal"])
+    no = api.predict(lp)
+    assert not no.applies and no.azimuth is None and "not LTI" in no.reasons[0]
+
+
+def test_diverged_run(diverged) -> None:
+    hz = diverged.scenario.control_hz
+    assert diverged.status == ("diverged", "ok") and not diverged.ok
+    t = diverged.diverged_at_s[0]
+    assert 0 < t < 0.5 and diverged.diverged_at_s[1] is None
+    assert t == diverged.result.status[0] / hz
+    bad, good = diverged.metrics
+    assert bad.status == "diverged" and not bad.ok and bad.time_s == t
+    assert isinstance(bad.reason, str) and "diverge" in bad.reason
+    assert all(getattr(bad.azimuth, k) is None for k in api.METRIC_KEYS)
+    assert good.ok and good.time_s is None and good.reason is None
+    assert good.azimuth.jitter_rms_urad is not None
+    doc = diverged.metrics_dict()
+    assert doc["status"] == "diverged"
+    assert doc["runs"][0]["time_s"] == t and doc["runs"][0]["reason"] == bad.reason
+    assert "time_s" not in doc["runs"][1]
+    assert same(bad.as_dict(), doc["runs"][0])
+
+
+def test_write_is_metrics_json(tmp_path, run) -> None:
+    out = api.write(run, tmp_path / "out")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]  # output.recording=false
+    got = json.loads((out / "metrics.json").read_text())
+    assert got == json.loads(json.dumps(_clean(run.metrics_dict())))
+    assert math.isfinite(got["runs"][0]["axes"]["azimuth"]["jitter_rms_urad"])
+
+
+def test_write_refuses_a_recording_without_full_record(tmp_path) -> None:
+    res = api.resolve(MINIMAL, sets=["duration_s=1.6"])  # output.recording: true
+    run = api.simulate(res)
+    assert run.seeds == (res.scenario.seed,)
+    with pytest.raises(ValueError, match="full_record=True"):
+        api.write(run, tmp_path / "out")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_arguments(resolved) -> None:
+    scn = api.load(MINIMAL, sets=["duration_s=2"])
+    assert scn.duration_s == 2
+    with pytest.raises(TypeError, match="load"):
+        api.resolve(scn, sets=["seed=1"])
+    with pytest.raises(TypeError, match="Resolved"):
+        api.simulate(scn)
+    with pytest.raises(ValueError):
+        api.simulate(resolved, seeds=0)
+    from models.base.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="duration_s"):
+        api.load(MINIMAL, sets=["duration_s=ten"])
