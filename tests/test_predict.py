@@ -1,4 +1,4 @@
-"""Unit tests of the prediction machinery (controllers/predict.py, controllers/isolation.py,
+"""Unit tests of the prediction machinery (controllers/predict*.py, controllers/isolation.py,
 the extended loop of controllers/linear_loop.py), each against an independent oracle:
 
 * the gyro-error PSD at the ticks against a Welch estimate of ``models.gyro_signal.gyro_error``
@@ -20,15 +20,9 @@ from scipy import signal
 from controllers.freq import bandwidth_peak, freq_resp, freq_resp_batch, margins_from_data
 from controllers.isolation import base_couplings
 from controllers.linear_loop import loop_system
-from controllers.predict import (
-    drift_weight,
-    exposure_weight,
-    freq_grid,
-    gyro_noise_psd,
-    jitter_weight,
-    predict_built,
-    random_walk_weight,
-)
+from controllers.predict import predict_built
+from controllers.predict_spectra import freq_grid, gyro_noise_psd
+from controllers.predict_weights import drift_weight, exposure_weight, jitter_weight, random_walk_weight
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import gyro_error
 from sim.core.resolve import resolve

@@ -25,9 +25,7 @@ MAX_LINES = 500
 
 #: Offenders of today: ``"import <importer> -> <imported>"`` (module names) for an upward
 #: import or one out of models.base, ``"lines <path>"`` for a module over MAX_LINES.
-KNOWN_EXCEPTIONS: list[str] = [
-    "lines controllers/predict.py",  # being fixed in issue 8
-]
+KNOWN_EXCEPTIONS: list[str] = []
 
 
 def source_files() -> list[Path]:
