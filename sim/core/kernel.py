@@ -34,10 +34,12 @@ sensor components), ``w_true`` (the true payload rate on the axis), ``n_gyro``
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import os
 import sys
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -105,6 +107,36 @@ def _kernel_inputs(b: Block) -> tuple[str, ...]:
     return b.kernel.inputs if b.kernel is not None and b.kernel.inputs is not None else b.inputs
 
 
+#: Signals a composition must produce (the motor command and the recorded ones).
+REQUIRED = ("g", "yf", "drive")
+
+
+def _check_signals(blocks: tuple[Block, ...]) -> None:
+    """Refuse, by name, what the generated kernel could not wire: two blocks of one name
+    (their slots would share keys), an input that neither the frame nor an earlier block
+    provides, an ``X_prev`` of an ``X`` that nothing produces, a missing required signal."""
+    names = [b.name for b in blocks]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"block names must be unique in a loop, repeated: {dup}")
+    produced = set(FRAME_SIGNALS)
+    every = produced | {s for b in blocks for s in b.outputs}
+    for b in blocks:
+        for s in dict.fromkeys(_kernel_inputs(b) + b.inputs):
+            if s.endswith("_prev"):
+                if s[: -len("_prev")] not in every:
+                    raise ValueError(
+                        f"block '{b.name}': input '{s}' is the previous tick of '{s[:-5]}', which no block produces"
+                    )
+            elif s not in produced and b.kernel is not None and s in _kernel_inputs(b):
+                hint = "a later block produces it" if s in every else f"known here: {sorted(produced)}"
+                raise ValueError(f"block '{b.name}': input '{s}' is not produced before it ({hint})")
+        produced.update(b.outputs)
+    missing = [s for s in REQUIRED if s not in produced]
+    if missing:
+        raise ValueError(f"the loop's blocks produce no {missing} (needed by the kernel)")
+
+
 def layout(blocks: tuple[Block, ...]) -> Layout:
     """Lay out the named slots of a composition (frame slots first, then each block's)."""
     param = {f"frame.{n}": i for i, n in enumerate(FRAME_PARAMS)}
@@ -113,6 +145,7 @@ def layout(blocks: tuple[Block, ...]) -> Layout:
     py = [i for i, b in enumerate(blocks) if b.kernel is None]
     if len(py) > 1:
         raise ValueError(f"at most one block without a compiled face per loop, got {[blocks[i].name for i in py]}")
+    _check_signals(blocks)
     prev: dict[str, int] = {"drive_prev": -1}  # the frame keeps the last drive (drive-aware denoisers)
     for b in blocks:
         for s in _kernel_inputs(b) + b.inputs:
@@ -277,20 +310,44 @@ def generate(lay: Layout) -> str:
     return "\n".join(src) + "\n"
 
 
-def _cache_dir() -> Path:
-    here = Path(__file__).resolve().parent / "_generated"
-    for d in (Path(os.environ["LOSIM_KERNEL_DIR"]) if "LOSIM_KERNEL_DIR" in os.environ else None, here):
-        if d is None:
-            continue
+def _cache_dirs() -> list[Path]:
+    """Where the generated source may go, in order of preference."""
+    env = [Path(os.environ["LOSIM_KERNEL_DIR"])] if os.environ.get("LOSIM_KERNEL_DIR") else []
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "losim" / "kernels"
+    return [*env, Path(__file__).resolve().parent / "_generated", user]
+
+
+def _write_source(src: str, filename: str) -> Path:
+    """The path of a file holding exactly ``src``, written if absent or stale.
+
+    A file that does not hold ``src`` (truncated by a kill mid-write, corrupt, not text) is
+    replaced atomically (a private temporary file, then ``os.replace``), so two processes
+    writing at once both leave the same text.  A directory that cannot be created or
+    written (read-only package) is skipped for the next one of :func:`_cache_dirs`.
+    """
+    errors = []
+    for d in _cache_dirs():
+        path = d / filename
+        try:
+            if path.read_text(encoding="utf-8") == src:
+                return path
+        except (OSError, UnicodeDecodeError):
+            pass
+        tmp = None
         try:
             d.mkdir(parents=True, exist_ok=True)
-            if os.access(d, os.W_OK):
-                return d
-        except OSError:
-            continue
-    d = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "losim" / "kernels"
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+            fd, tmp = tempfile.mkstemp(prefix=f".{filename}.", suffix=".tmp", dir=d)
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(src)
+            os.chmod(tmp, 0o644)  # mkstemp makes it private; the cache may be shared
+            os.replace(tmp, path)
+            return path
+        except OSError as exc:
+            errors.append(f"{d}: {exc}")
+            if tmp is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+    raise OSError("no writable directory for the generated kernel: " + "; ".join(errors))
 
 
 _LOADED: dict[str, object] = {}
@@ -302,12 +359,7 @@ def kernels(lay: Layout):
     h = hashlib.sha256(src.encode()).hexdigest()[:16]
     if h in _LOADED:
         return _LOADED[h]
-    d = _cache_dir()
-    path = d / f"losim_kernel_{h}.py"
-    if not path.is_file() or path.read_text() != src:
-        tmp = d / f".{path.name}.{os.getpid()}.tmp"
-        tmp.write_text(src)
-        os.replace(tmp, path)  # atomic: two processes write the same text
+    path = _write_source(src, f"losim_kernel_{h}.py")
     name = f"losim_kernel_{h}"
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
