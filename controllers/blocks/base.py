@@ -29,6 +29,7 @@ finite (the run is then ended as diverged).
 
 from __future__ import annotations
 
+import copyreg
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -37,6 +38,30 @@ import control
 import numpy as np
 
 __all__ = ["Block", "KernelFace", "OptionalBlock", "OPTIONAL_BLOCKS", "register_block", "gain_ss"]
+
+
+def _state_space(a, b, c, d, dt, inputs, outputs, states, name) -> control.StateSpace:
+    return control.ss(a, b, c, d, dt, inputs=inputs, outputs=outputs, states=states, name=name)
+
+
+def _reduce_state_space(sys: control.StateSpace):
+    """Pickle a python-control ``StateSpace`` by its matrices and labels: its own pickling
+    fails (0.10: the update and output functions are lambdas), and the linear faces travel
+    inside ``sim.core.resolve.Resolved`` to worker processes."""
+    return _state_space, (
+        sys.A,
+        sys.B,
+        sys.C,
+        sys.D,
+        sys.dt,
+        list(sys.input_labels),
+        list(sys.output_labels),
+        list(sys.state_labels),
+        sys.name,
+    )
+
+
+copyreg.pickle(control.StateSpace, _reduce_state_space)
 
 
 @dataclass(frozen=True)
