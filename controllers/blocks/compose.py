@@ -71,6 +71,15 @@ def compose(
         systems.append(_relabel(sys, ins, outs, blk.name))
     plant_in = [label.get(s, s) for s in plant.input_labels]
     systems.insert(0, _relabel(plant, plant_in, list(plant.output_labels), "plant"))
+    known = sorted(set(label) | {s for s in used if "~" not in s})
+    for p in dict.fromkeys(prevs):
+        if p[: -len("_prev")] not in label:
+            raise ValueError(f"'{p}' is the previous tick of '{p[: -len('_prev')]}', which no block produces")
+    bad_in = [s for s in inputs if s not in used and s not in plant_in]
+    bad_out = [s for s in outputs if s not in label]
+    if bad_in or bad_out:
+        what = [f"unknown input {bad_in}"] * bool(bad_in) + [f"unknown output {bad_out}"] * bool(bad_out)
+        raise ValueError(f"compose: {'; '.join(what)}; signals: {known}")
     for p in dict.fromkeys(prevs):
         src = label[p[: -len("_prev")]]
         systems.append(control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], dt, inputs=[src], outputs=[p], name=f"delay_{p}"))
