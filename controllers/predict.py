@@ -124,7 +124,7 @@ def _inapplicable(cfg_denoiser_lti: bool, scn, loops: dict | None = None) -> lis
 
 
 def predict_built(built, *, grid: np.ndarray | None = None, with_friction: bool = True) -> Prediction:
-    """Predictions for a built scenario (``sim.core.runner.Resolved``)."""
+    """Predictions for a built scenario (``sim.core.resolve.Resolved``)."""
     from filters.base import LTIDenoiser
 
     scn = built.scenario
