@@ -159,7 +159,7 @@ def predict(
     Parameters
     ----------
     loops
-        ``{axis: AxisLoop}`` (``sim.core.runner.Resolved.loops``), with an LTI denoiser or none.
+        ``{axis: AxisLoop}`` (``sim.core.resolve.Resolved.loops``), with an LTI denoiser or none.
     couplings
         ``controllers.isolation.base_couplings``.
     gyro, dist
