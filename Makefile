@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test test-fast lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,9 +16,14 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/losim compare scenarios/quickstart.yaml --denoisers none,lowpass,wavelet-causal --seeds 8 --out out/quickstart
 
+# every tier: tests/unit (fast), tests/oracle (the physics against its oracles), tests/e2e (CLI, sweeps, Ray)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/pytest -n 2 --dist loadfile -q
+
+# the unit tier only (under a minute on 2 cores once the numba cache is warm)
+test-fast: $(STAMP)
+	$(BIN)/pytest -n 2 --dist loadfile -q tests/unit
 
 bench: $(STAMP)
 	$(BIN)/losim bench

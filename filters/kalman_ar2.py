@@ -16,7 +16,7 @@ Two forms (``steady_state``):
 
 * ``true`` (the default in the loop): the constant gain ``K = P C^T / (C P C^T + R)`` from
   the prior covariance ``P`` that solves the discrete algebraic Riccati equation
-  (:func:`scipy.linalg.solve_discrete_are`); ``tests/test_filters_kalman.py`` checks it
+  (:func:`scipy.linalg.solve_discrete_are`); ``tests/unit/filters/test_filters_kalman.py`` checks it
   equals filterpy's converged gain.  This is an LTI predictor-corrector, written as a
   state-space per axis with state ``s_k = X_hat_{k-1}`` (the previous posterior)::
 

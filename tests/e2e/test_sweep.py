@@ -17,8 +17,9 @@ import pytest
 import yaml
 
 from sim.studies.sweep import load_sweep, points, read_store
+from tests.paths import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = ROOT
 LOSIM = str(Path(sys.executable).with_name("losim"))
 
 

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import pytest
 
 from sim.output.run_report import run_scenario
+from tests.paths import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = ROOT
 GOLDEN = json.loads((ROOT / "tests/data/golden/metrics.json").read_text())
 REL = 1e-9
 

@@ -14,8 +14,9 @@ from models.base.errors import ScenarioError
 from models.base_motion import base_motion
 from models.disturbance import STANDARD_GRAVITY, AccelPSD, DisturbanceConfig, RatePSD
 from models.disturbance_psd import psd_integral, rate_psd_at
+from tests.paths import DATA
 
-DATA = Path(__file__).parent / "data"
+DATA = DATA
 FS = 1000.0
 DEG = math.pi / 180.0
 

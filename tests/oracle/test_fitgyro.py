@@ -22,8 +22,9 @@ from models.characterisation import allan_deviation, allan_fit
 from models.gyro import GyroConfig, list_presets, resolve_gyro
 from models.gyro_signal import gyro_error
 from sim.tools import fitgyro, gyro_fit, gyro_record
+from tests.paths import ROOT
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "gyro"
+DATA = ROOT.parent / "shared" / "data" / "gyro"
 FS = 100.0
 
 

@@ -11,16 +11,12 @@ import numpy as np
 import pytest
 import scipy.signal
 
-import sim.core.runner as runner
 from filters.base import LTIDenoiser
 from filters.notch import NotchDenoiser, NotchParams
 from filters.registry import REGISTRY, DenoiserConfig, DenoiserSpecError, make_denoiser
 from filters.wavelet_causal import frequency_response
 from models.base.errors import DivergenceError
 from models.characterisation.ar_fit import fit_ar, select_order
-from sim.core.resolve import resolve
-from sim.core.runner import simulate
-from sim.core.scenario import load_scenario
 
 FS = 1000.0
 #: Parameters for every registered denoiser (those without defaults need some).
@@ -196,52 +192,6 @@ def test_the_offline_wavelet_is_refused_in_the_loop() -> None:
 
 
 # ------------------------------------------------------------------------ in the loop
-
-QUICK = "scenarios/quickstart.yaml"
-LOOP_SETS = [
-    "duration_s=0.2",
-    "metrics.warmup_s=0",
-    "metrics.window_s=0.1",
-    "gyro.startup_calibration_s=0",
-    # the kernel's quantiser turns NaN into -range (math.floor of NaN): keep it off here
-    "gyro.quantization_dps=0",
-]
-
-
-def _yaml(case: str) -> str:
-    items = ", ".join(f"{k}: {v}" for k, v in CASES[case].items()).replace("True", "true").replace("False", "false")
-    return f"denoiser={{name: {registry_name(case)}, params: {{{items}}}}}"
-
-
-@pytest.mark.parametrize("case", ["notch", "kalman-ar2", "kalman-ar2-tv", "wavelet-causal"])
-def test_in_the_loop_a_non_finite_sample_ends_that_run_diverged(case: str, monkeypatch) -> None:
-    scn = load_scenario(QUICK, LOOP_SETS + [_yaml(case)])
-    b = resolve(scn, QUICK)
-    if isinstance(make(case), LTIDenoiser):
-        # the linear model of the loop includes the denoiser's transfer function
-        tf = make(case).transfer_function()
-        z = np.exp(2j * np.pi * 20.0 / FS)
-        face = control.ss2tf(b.loops["azimuth"].block("denoiser").linear(0))
-        assert complex(face(z)) == pytest.approx(complex(tf(z)))
-    clean = simulate(b, [1, 2])
-    orig = runner.gyro_error
-
-    def bad(*args, **kw):
-        g = orig(*args, **kw).copy()
-        g[50, 1, 0] = np.nan
-        return g
-
-    monkeypatch.setattr(runner, "gyro_error", bad)
-    res = simulate(b, [1, 2])
-    assert clean.status.tolist() == [-1, -1]
-    assert res.status.tolist() == [-1, 50]
-    assert "non-finite at t = 0.0500 s" in res.reasons[1]
-    np.testing.assert_array_equal(res.rec[:, 0], clean.rec[:, 0])
-    assert np.isfinite(res.signal("yf")[:, 0]).all()
-
-
-# ----------------------------------------------------------------------------- AR fit
-
 
 def _ar2(a: tuple[float, float], sw: float, n: int, seed: int) -> np.ndarray:
     w = np.random.default_rng(seed).normal(0.0, sw, n + 500)

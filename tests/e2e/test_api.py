@@ -6,15 +6,15 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import FrozenInstanceError
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sim import api
 from sim.core.results import _clean
+from tests.paths import DATA
 
-MINIMAL = Path(__file__).parent / "data" / "scenarios" / "minimal.yaml"
+MINIMAL = DATA / "scenarios" / "minimal.yaml"
 DIVERGE = [
     "motor.amplifier.supply_v=1e4",
     "controller.closed_loop=null",

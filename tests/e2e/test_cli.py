@@ -29,7 +29,9 @@ from pathlib import Path
 
 import pytest
 
-DATA = Path(__file__).parent / "data" / "scenarios"
+from tests.paths import DATA as TEST_DATA
+
+DATA = TEST_DATA / "scenarios"
 MINIMAL = DATA / "minimal.yaml"
 _SCRIPT = Path(sys.executable).with_name("losim")
 LOSIM = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-c", "from sim.cli import app; app()"]
@@ -192,6 +194,7 @@ def home(tmp_path_factory) -> Path:
 _SERVER = r"""
 import json, os, runpy, sys, traceback
 import sim.cli, sim.output.run_report, sim.core.results, sim.core.runner, sim.core.scenario  # the expensive imports
+from tests.paths import DATA as TEST_DATA
 script, jobs = sys.argv[1], json.load(sys.stdin)
 codes = []
 for job in jobs:

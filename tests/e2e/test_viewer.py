@@ -19,8 +19,9 @@ import pytest
 from sim.core.trace import RunTrace
 from sim.output.recording import write_recording
 from sim.output.viewer import child_env, rerun_binary, start_web_server, stop, view, web_url
+from tests.paths import ROOT
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = ROOT
 STARTUP_TIMEOUT_S = 60.0
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="process groups are POSIX")

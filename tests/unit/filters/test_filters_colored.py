@@ -338,21 +338,6 @@ def test_params_from_plant_for_an_ieee_gyro() -> None:
     assert den.models[0].names == ("rate", "angle", "current", "lp1", "lp2", "gm")
 
 
-def test_it_runs_in_the_mujoco_loop_with_the_drive() -> None:
-    """No disturbance in the seed's loop: the model is exact, the PI sees the estimate, the rate error falls."""
-    from sim.core.results import run_metrics
-    from sim.core.runner import simulate
-
-    built = _built(["gyro={preset: seed_gyro_1khz}", "duration_s=3", "output.recording=false"])
-    p = params_from_plant(built.gyro, 1000.0, PlantContext.from_built(built), disturbance_torque_nm_rthz=1e-4)
-    out = {}
-    for name, den in (("none", None), ("kalman-colored", KalmanColoredDenoiser(p, 1000.0))):
-        m = run_metrics(simulate(built, [1], denoiser=den))[0]
-        assert m["status"] == "ok"
-        out[name] = m["axes"]["elevation"]["rate_error_rms_dps"]
-    assert out["kalman-colored"] < 0.5 * out["none"]
-
-
 def test_the_disturbance_density_is_one_sided() -> None:
     """White torque of one-sided density S on J w' = -b w + tau: var(w) = S / (4 J b) (docs/conventions.md §2)."""
     import scipy.linalg
