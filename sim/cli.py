@@ -154,12 +154,20 @@ def compare(
     seeds: Annotated[int, typer.Option("--seeds", min=2, help="Seeds per denoiser (common random numbers).")] = 8,
     set_: SetOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).")] = None,
+    configs: Annotated[
+        Path | None,
+        typer.Option(
+            "--configs",
+            help="YAML file: configuration name -> list of KEY=VALUE overrides; the first is the "
+            "reference (instead of --denoisers).",
+        ),
+    ] = None,
 ) -> None:
-    """Compare denoisers in the loop on the same seeds: LOS error with CIs, paired differences."""
+    """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
     from sim.output.compare_report import compare_main
 
     try:
-        code = compare_main(scenario, [d for d in denoisers.split(",") if d], seeds, set_ or [], out)
+        code = compare_main(scenario, [d for d in denoisers.split(",") if d], seeds, set_ or [], out, configs)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)

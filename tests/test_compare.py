@@ -37,7 +37,7 @@ def test_outputs(cr, tmp_path: Path) -> None:
     assert len(rows) == 3 * 6 * 2
     assert {r["denoiser"] for r in rows} == {"none", "lowpass", "kalman-ar2:from_gyro=true"}
     summ = json.loads((tmp_path / "summary.json").read_text())
-    ax = summ["denoisers"]["lowpass"]["axes"]["elevation"]
+    ax = summ["configs"]["lowpass"]["axes"]["elevation"]
     assert {"mean", "ci95", "diff_to_ref", "diff_ci95"} <= set(ax["jitter_rms_urad"])
     assert "drift_rms_urad_per_s" in ax and "phase_margin_deg" in ax["loop"]
     for png in ("los_psd.png", "jitter_box.png"):
@@ -65,6 +65,6 @@ def test_drift_does_not_depend_on_a_denoiser_with_dc_gain(cr) -> None:
     a deterministic base sine breaks this, see the fixture)."""
     for den in ("lowpass", "kalman-ar2:from_gyro=true"):
         for axis in AXES:
-            d = cr.summary["denoisers"][den]["axes"][axis]["drift_diff_to_ref"]
-            rms = cr.summary["denoisers"]["none"]["axes"][axis]["drift_rms_urad_per_s"]
+            d = cr.summary["configs"][den]["axes"][axis]["drift_diff_to_ref"]
+            rms = cr.summary["configs"]["none"]["axes"][axis]["drift_rms_urad_per_s"]
             assert abs(d["mean"]) <= d["ci95"] + 0.02 * rms, (den, axis, d, rms)

@@ -7,10 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.core.resolve import resolve
+from sim.core.resolve import resolve, resolve_pinned
 from sim.core.scenario import load_scenario
 from sim.core.trace import AXES
-from sim.studies.compare import pinned_gains
 from sim.studies.identify import identify_denoiser
 
 P = "scenarios/compare_paper.yaml"
@@ -18,8 +17,8 @@ P = "scenarios/compare_paper.yaml"
 
 @pytest.mark.slow
 def test_identified_lowpass_matches_its_transfer_function() -> None:
-    pins = pinned_gains(resolve(load_scenario(P), P))
-    b = resolve(load_scenario(P, pins + ["denoiser.name=lowpass", "denoiser.params={cutoff_hz: 100}"]), P)
+    ref = resolve(load_scenario(P), P)
+    b = resolve_pinned(load_scenario(P, ["denoiser.name=lowpass", "denoiser.params={cutoff_hz: 100}"]), P, ref)
     got = identify_denoiser(b, [1, 2])
     den = b.new_denoiser()
     for a, axis in enumerate(AXES):

@@ -24,10 +24,10 @@ from controllers.blocks.amplifier import amplifier_block
 from controllers.blocks.base import Block
 from controllers.blocks.denoiser import denoiser_block
 from controllers.blocks.gyro_path import gyro_block
-from controllers.blocks.pi import pi_block
+from controllers.blocks.pi import pi_block, with_gains
 from controllers.blocks.registry import optional_blocks
 from controllers.linear_loop import AxisLoop, LoopReport
-from controllers.pi import DesignError, check_design, design_pi
+from controllers.pi import DesignError, PIGains, check_design, design_pi
 from filters.base import Denoiser
 from filters.kalman_colored_plant import PlantContext
 from filters.registry import DenoiserSpecError, make_denoiser
@@ -40,7 +40,7 @@ from models.motor import resolve_motor
 from sim.core import kernel
 from sim.core.scenario import Scenario
 
-__all__ = ["Resolved", "resolve", "SENSOR_OFFSETS", "N_SENSOR"]
+__all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
 
 SENSOR_OFFSETS: dict[str, int] = {}
 _o = 0
@@ -132,9 +132,12 @@ def _motor_params(scn: Scenario, file: Path | None) -> tuple[dict[str, MotorPara
     return motors, peaks
 
 
-def resolve(scn: Scenario, file: str | Path | None = None) -> Resolved:
+def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = True) -> Resolved:
     """Resolve presets, build the MJCF, design (or take) the gains, check the spec.
 
+    ``design=False`` skips the design of a ``controller.closed_loop`` scenario (its PI gets
+    zero gains and no report): only for a variant whose gains :func:`pin_gains` sets next
+    (:func:`resolve_pinned`), so that a spec the variant could not meet is not refused.
     Raises :class:`ScenarioError` (file and key named) for anything the scenario cannot do.
     """
     file = Path(file) if file is not None else None
@@ -209,7 +212,8 @@ def resolve(scn: Scenario, file: str | Path | None = None) -> Resolved:
 
     blocks = blocks_with(kp0, ki0)
     kp, ki = list(kp0), list(ki0)
-    if ctl.closed_loop is not None:
+    design = design and ctl.closed_loop is not None
+    if design:
         spec = ctl.closed_loop
         if spec.natural_hz > scn.control_hz / 10:
             raise ScenarioError(
@@ -224,17 +228,42 @@ def resolve(scn: Scenario, file: str | Path | None = None) -> Resolved:
     loops, reports = {}, {}
     for i, axis in enumerate(AXES):
         loop = loop_of(i, axis, blocks)
-        if ctl.closed_loop is not None:
+        if design:
             try:
                 reports[axis] = check_design(loop, ctl.closed_loop, axis)
             except DesignError as exc:
                 raise ScenarioError(file, "controller.closed_loop", str(exc).split(": ", 1)[1]) from None
-        else:
+        elif ctl.closed_loop is None:
             reports[axis] = loop.report()
+        # else: gains to be pinned (design=False), no report of the zero-gain placeholder
         loops[axis] = loop
     out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
     out.__dict__["model"] = model  # compiled once, above
     return out
+
+
+def pin_gains(resolved: Resolved, gains_from: Resolved) -> Resolved:
+    """``resolved`` with the PI gains of ``gains_from`` on every axis (design once, pin for
+    all variants): the PI block rebuilt (``controllers.blocks.pi.with_gains``), the loops
+    and their reports anew, and the scenario's controller stating the gains it now has
+    (``closed_loop: null``, ``gains``), as a scenario with those gains would resolve."""
+    pi = next(b for b in resolved.blocks if b.name == "pi")
+    for i, axis in enumerate(AXES):
+        src = gains_from.loops[axis]
+        pi = with_gains(pi, i, src.kp, src.ki)
+    blocks = tuple(pi if b.name == "pi" else b for b in resolved.blocks)
+    loops = {a: _replace(lp, blocks=blocks) for a, lp in resolved.loops.items()}
+    reports = {a: lp.report() for a, lp in loops.items()}
+    gains = {a: PIGains(kp=lp.kp, ki=lp.ki) for a, lp in loops.items()}
+    scn = resolved.scenario
+    ctl = scn.controller.model_copy(update={"closed_loop": None, "gains": gains})
+    scn = scn.model_copy(update={"controller": ctl})
+    return resolved.replace(scenario=scn, blocks=blocks, loops=loops, reports=reports)
+
+
+def resolve_pinned(scn: Scenario, file: str | Path | None, gains_from: Resolved) -> Resolved:
+    """Resolve ``scn`` without designing its gains and pin those of ``gains_from``."""
+    return pin_gains(resolve(scn, file, design=False), gains_from)
 
 
 def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:

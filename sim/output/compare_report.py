@@ -12,7 +12,7 @@ from rich.table import Table
 
 from sim.core.results import atomic_dir, write_json
 from sim.core.trace import AXES
-from sim.studies.compare import CompareResult, check_denoisers, run_compare
+from sim.studies.compare import CompareResult, check_denoisers, load_configs, run_compare, run_configs
 
 __all__ = ["compare_tables", "compare_main", "write_outputs"]
 
@@ -30,18 +30,19 @@ def _fmt(mean: float, ci: float) -> str:
 
 
 def compare_tables(cr: CompareResult) -> list[Table]:
-    """One table per axis: mean ± 95 % CI, and the paired difference to the reference."""
+    """One table per axis: mean ± 95 % CI, and the paired difference to the reference; each
+    configuration marked ``gains: designed`` (for it) or ``gains: pinned`` (the reference's)."""
     out = []
     for axis in AXES:
         t = Table(title=f"{cr.scenario.name} · {axis} · {len(cr.seeds)} seeds · Δ = paired vs {cr.reference}")
-        t.add_column("denoiser")
+        t.add_column("configuration")
         for _, label in _SHOW:
             t.add_column(label, justify="right")
         t.add_column("drift RMS µrad/s", justify="right")
         t.add_column("PM °", justify="right")
         t.add_column("BW Hz", justify="right")
         for den in cr.runs:
-            ax = cr.summary["denoisers"][den]["axes"][axis]
+            ax = cr.summary["configs"][den]["axes"][axis]
             cells = []
             for key, _ in _SHOW:
                 m = ax[key]
@@ -58,7 +59,7 @@ def compare_tables(cr: CompareResult) -> list[Table]:
                 cells.append(s)
             lp = ax["loop"]
             cells += [f"{ax['drift_rms_urad_per_s']:.4g}", f"{lp['phase_margin_deg']:.1f}", f"{lp['bandwidth_hz']:.1f}"]
-            t.add_row(den, *cells)
+            t.add_row(f"{den}\n[dim]gains: {cr.summary['configs'][den]['gains']}[/dim]", *cells)
         out.append(t)
     return out
 
@@ -71,7 +72,14 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
     for den, run in cr.runs.items():
         for m in run.metrics:
             for axis in AXES:
-                row = {"denoiser": den, "seed": m["seed"], "axis": axis, "status": m["status"]}
+                row = {
+                    "config": den,
+                    "denoiser": run.built.scenario.denoiser.name,
+                    "gains": run.gains,
+                    "seed": m["seed"],
+                    "axis": axis,
+                    "status": m["status"],
+                }
                 row.update({k: v for k, v in m["axes"][axis].items() if k != "predicted"})
                 rows.append(row)
     keys: list[str] = []
@@ -92,10 +100,20 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
         write_recording(out / "recording.rrd", traces)
 
 
-def compare_main(path: Path, denoisers: list[str], n_seeds: int, sets: list[str], out: Path | None) -> int:
-    """Run the comparison, print the tables, write the outputs atomically; 0, or 1 when a
-    run diverged."""
-    check_denoisers(denoisers, path)
+def compare_main(
+    path: Path,
+    denoisers: list[str],
+    n_seeds: int,
+    sets: list[str],
+    out: Path | None,
+    configs_file: Path | None = None,
+) -> int:
+    """Run the comparison (of ``configs_file``'s configurations, else of ``denoisers``),
+    print the tables, write the outputs atomically; 0, or 1 when a run diverged."""
+    if configs_file is not None:
+        configs = load_configs(configs_file)
+    else:
+        check_denoisers(denoisers, path)
     console = Console(width=None if sys.stdout.isatty() else 170)
     with Progress(
         TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(), console=console, transient=True
@@ -107,7 +125,10 @@ def compare_main(path: Path, denoisers: list[str], n_seeds: int, sets: list[str]
                 tasks[name] = prog.add_task(f"{name} × {n_seeds} seeds", total=n)
             prog.update(tasks[name], completed=k)
 
-        cr = run_compare(path, denoisers, n_seeds, sets, progress=cb)
+        if configs_file is not None:
+            cr = run_configs(path, configs, n_seeds, sets, progress=cb, configs_file=configs_file)
+        else:
+            cr = run_compare(path, denoisers, n_seeds, sets, progress=cb)
     out = Path(out) if out is not None else Path("out") / f"{cr.scenario.name}-compare"
     with atomic_dir(out) as tmp:
         write_outputs(cr, tmp)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from controllers.isolation import base_couplings
 from controllers.linear_loop import LoopReport, loop_system
 from controllers.predict import Prediction, predict_built
 from sim.core.trace import AXES
+
+if TYPE_CHECKING:
+    from sim.core.resolve import Resolved
 
 __all__ = [
     "QUIET",
@@ -73,10 +77,11 @@ _BASE_INPUTS = ("b_roll", "b_pitch", "b_yaw")
 # ------------------------------------------------------------------ identification
 
 
-def _pinned(path: Path, sets: list[str]) -> tuple[list[str], float]:
-    """Overrides that pin what the quiet runs must not re-derive: the PI gains and a
-    denoiser's parameters taken from the gyro model (``from_gyro``, which needs the
-    noise model the quiet runs switch off).  Also returns the control rate."""
+def _pinned(path: Path, sets: list[str]) -> tuple[Resolved, list[str]]:
+    """What the quiet runs must not re-derive: the scenario resolved (its PI gains, pinned
+    in each quiet variant with ``sim.core.resolve.pin_gains``) and the overrides that pin a
+    denoiser's parameters taken from the gyro model (``from_gyro``, which needs the noise
+    model the quiet runs switch off)."""
     import json
 
     from sim.core.resolve import resolve
@@ -84,12 +89,11 @@ def _pinned(path: Path, sets: list[str]) -> tuple[list[str], float]:
 
     scn = load_scenario(path, sets)
     built = resolve(scn, path)
-    g = ", ".join(f"{a}: {{kp: {lp.kp!r}, ki: {lp.ki!r}}}" for a, lp in built.loops.items())
-    pins = ["controller.closed_loop=null", f"controller.gains={{{g}}}"]
+    pins = []
     if scn.denoiser.params.get("from_gyro"):
         params = built.new_denoiser().params.model_dump(mode="json")
         pins.append(f"denoiser.params={json.dumps(params)}")
-    return pins, scn.control_hz
+    return built, pins
 
 
 def _sines_yaml(kind: str, pairs: list[tuple[str, float]], amp_dps: float) -> str:
@@ -118,18 +122,18 @@ def identify_loop(
     the phasors are least-squares fits over ``[settle_s, settle_s + record_s)``.  The loop
     is broken at the error: ``L = Y_f / (R - Y_f)`` from the recorded denoised feedback.
     """
-    from sim.core.resolve import resolve
+    from sim.core.resolve import resolve_pinned
     from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
 
-    pins, fc = _pinned(path, sets)
+    ref, pins = _pinned(path, sets)
+    fc = ref.scenario.control_hz
     f_all = sine_grid(0.5, 0.45 * fc, 2 * n_freq, 1.0 / record_s)
     sets_ax = {AXES[0]: f_all[0::2], AXES[1]: f_all[1::2]}
     pairs = [(ax, float(f)) for ax in AXES for f in sets_ax[ax]]
     cmd = _sines_yaml("command.sines", pairs, amp_dps)
     scn = load_scenario(path, sets + pins + QUIET + [cmd, f"duration_s={settle_s + record_s}"])
-    built = resolve(scn, path)
-    res = simulate(built, [scn.seed])
+    res = simulate(resolve_pinned(scn, path, ref), [scn.seed])
     k0 = int(round(settle_s * fc))
     t = np.arange(res.cmd.shape[0])[k0:] / fc
     loop_h, cl_h, figs = {}, {}, {}
@@ -164,11 +168,12 @@ def measure_isolation(
     base rate, over ``[settle_s, settle_s + record_s)``.  Coulomb friction is off unless
     ``coulomb``.
     """
-    from sim.core.resolve import resolve
+    from sim.core.resolve import resolve_pinned
     from sim.core.runner import simulate
     from sim.core.scenario import load_scenario
 
-    pins, fc = _pinned(path, sets)
+    ref, pins = _pinned(path, sets)
+    fc = ref.scenario.control_hz
     if freqs is None:
         freqs = sine_grid(0.5, min(200.0, 0.4 * fc), 14, 1.0 / record_s)
     freqs = np.unique(np.round(np.asarray(freqs, float) * record_s) / record_s)
@@ -179,7 +184,7 @@ def measure_isolation(
     for b in inputs:
         sines = _sines_yaml("disturbance.base_rate.sines", [(b[2:], float(f)) for f in freqs], amp_dps)
         scn = load_scenario(path, sets + pins + quiet + [sines, f"duration_s={settle_s + record_s}"])
-        res = simulate(resolve(scn, path), [scn.seed])
+        res = simulate(resolve_pinned(scn, path, ref), [scn.seed])
         t = np.arange(res.cmd.shape[0])[k0:] / fc
         for a, axis in enumerate(AXES):
             y = phasors(res.signal("w_true")[k0:, 0, a], t, freqs)

@@ -23,14 +23,14 @@ import numpy as np
 
 from filters.base import LTIDenoiser
 from models.base.errors import ScenarioError
-from sim.core.resolve import Resolved, resolve
+from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
-from sim.core.scenario import Scenario, load_scenario
+from sim.core.scenario import Scenario, load_scenario, parse_set
 from sim.core.trace import AXES
 from sim.studies.stats import mean_ci
 
-__all__ = ["CompareResult", "run_compare", "METRICS", "pinned_gains"]
+__all__ = ["CompareResult", "run_compare", "run_configs", "load_configs", "designs_gains", "METRICS", "DESIGN_KEYS"]
 
 #: Metrics with mean and CI (and paired difference); drift is summarised by its RMS.
 METRICS = (
@@ -42,30 +42,85 @@ METRICS = (
 )
 
 
-def pinned_gains(built: Resolved) -> list[str]:
-    """``--set`` overrides that pin the PI gains of ``built`` (design once, apply to all)."""
-    g = ", ".join(f"{a}: {{kp: {lp.kp!r}, ki: {lp.ki!r}}}" for a, lp in built.loops.items())
-    return ["controller.closed_loop=null", f"controller.gains={{{g}}}"]
+#: A configuration that overrides a key under one of these designs its own gains; any
+#: other configuration runs with the gains designed for the reference, pinned.
+DESIGN_KEYS = ("controller", "gyro", "motor", "gimbal", "control_hz", "blocks")
+
+
+def designs_gains(overrides: list[str]) -> bool:
+    """Whether ``overrides`` (``KEY=VALUE``) touch a key the gain design depends on."""
+    return any(o.split("=", 1)[0].strip().split(".")[0] in DESIGN_KEYS for o in overrides)
+
+
+def load_configs(file: Path) -> dict[str, list[str]]:
+    """Read a configs file: a mapping of configuration name to a list of ``KEY=VALUE``
+    overrides (``--set`` values; none: an empty list or nothing).  The first is the
+    reference.  Raises :class:`ScenarioError` naming ``file`` and the configuration."""
+    import yaml
+
+    file = Path(file)
+    if not file.is_file():
+        raise ScenarioError(file, "", "no such configs file")
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ScenarioError(file, "", f"malformed YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(file, "", f"cannot read: {exc}") from None
+    if not isinstance(data, dict) or not data:
+        raise ScenarioError(file, "", "a configs file maps each configuration name to a list of KEY=VALUE overrides")
+    out: dict[str, list[str]] = {}
+    for name, sets in data.items():
+        if not isinstance(name, str) or not name.strip():
+            raise ScenarioError(file, str(name), "a configuration name must be a non-empty string")
+        if sets is None:
+            sets = []
+        if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):
+            raise ScenarioError(file, name, f"a list of KEY=VALUE overrides expected (got {sets!r})")
+        for item in sets:
+            try:
+                parse_set(item, file)
+            except ScenarioError as exc:
+                raise ScenarioError(file, f"{name}: {exc.key}", exc.message) from None
+        out[name] = list(sets)
+    return out
+
+
+def denoiser_configs(denoisers: list[str]) -> dict[str, list[str]]:
+    """The configurations of the ``--denoisers`` shorthand: one per spec, named by it."""
+    out = {}
+    for spec in denoisers:
+        name, psets = _parse_denoiser(spec)
+        out[spec] = [f"denoiser.name={name}", "denoiser.params={}"] + psets
+    return out
 
 
 @dataclass
-class DenoiserRun:
-    """One denoiser's batch: its build, raw result, per-seed metrics and loop figures."""
+class ConfigRun:
+    """One configuration's batch: its build, raw result, per-seed metrics, loop figures,
+    its overrides and whether its gains were designed or pinned to the reference's."""
 
     name: str
     built: Resolved
     result: SimResult
     metrics: list[dict]
     loop: dict[str, dict] = field(default_factory=dict)
+    overrides: list[str] = field(default_factory=list)
+    gains: str = "pinned"
+
+
+DenoiserRun = ConfigRun  # the name of before
 
 
 @dataclass
 class CompareResult:
-    """All denoisers of a comparison and the summary statistics."""
+    """All configurations of a comparison and the summary statistics."""
 
     scenario: Scenario
     seeds: list[int]
-    runs: dict[str, DenoiserRun]
+    runs: dict[str, ConfigRun]
     reference: str
     summary: dict
 
@@ -117,25 +172,67 @@ def run_compare(
     progress=None,
     full_record: bool = True,
 ) -> CompareResult:
-    """Run every denoiser on the same ``n_seeds`` seeds and summarise.
+    """The ``--denoisers`` shorthand: one configuration per denoiser, the reference ``none``
+    (the first when absent), every one with the gains designed for the scenario as it is
+    (its own denoiser), pinned."""
+    configs = denoiser_configs(denoisers)
+    ref = "none" if "none" in configs else next(iter(configs))
+    return run_configs(path, configs, n_seeds, sets, progress, full_record, reference=ref, design_from=[])
 
+
+def run_configs(
+    path: Path,
+    configs: dict[str, list[str]],
+    n_seeds: int,
+    sets: list[str] | None = None,
+    progress=None,
+    full_record: bool = True,
+    *,
+    reference: str | None = None,
+    design_from: list[str] | None = None,
+    configs_file: Path | None = None,
+) -> CompareResult:
+    """Run every configuration (``--set`` overrides on top of ``sets``) on the same
+    ``n_seeds`` seeds and summarise.
+
+    The gains are designed once, for the scenario with the overrides ``design_from``
+    (default: the reference's, which is the first configuration unless ``reference``), and
+    pinned (``sim.core.resolve.pin_gains``) in every configuration but one that overrides a
+    key of :data:`DESIGN_KEYS`, which is designed anew.  Everything is resolved before the
+    first run; an error in a configuration names ``configs_file`` (when given) and it.
     ``progress(name, k, n)`` is called while each batch runs.
     """
     sets = list(sets or [])
     scn0 = load_scenario(path, sets)
-    base = resolve(scn0, path)
-    pins = pinned_gains(base)
+    ref = reference if reference is not None else next(iter(configs))
+    design_from = configs[ref] if design_from is None else design_from
+
+    def named(name: str, fn):
+        try:
+            return fn()
+        except ScenarioError as exc:
+            if configs_file is None:
+                raise
+            raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
+
+    base = named(ref, lambda: resolve(load_scenario(path, sets + design_from), path))
     seeds = [scn0.seed + i for i in range(n_seeds)]
-    runs: dict[str, DenoiserRun] = {}
-    for spec in denoisers:
-        name, psets = _parse_denoiser(spec)
-        key = spec
-        scn = load_scenario(path, sets + pins + [f"denoiser.name={name}", "denoiser.params={}"] + psets)
-        built = resolve(scn, path)
-        cb = (lambda k, n, _n=key: progress(_n, k, n)) if progress else None
+    builds: dict[str, tuple[Resolved, str]] = {}
+    for name, over in configs.items():
+        if over == design_from:  # the design's own scenario
+            builds[name] = (base, "designed")
+            continue
+        scn = named(name, lambda over=over: load_scenario(path, sets + over))
+        if designs_gains(over):
+            builds[name] = (named(name, lambda scn=scn: resolve(scn, path)), "designed")
+        else:
+            builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base)), "pinned")
+    runs: dict[str, ConfigRun] = {}
+    for name, (built, how) in builds.items():
+        cb = (lambda k, n, _n=name: progress(_n, k, n)) if progress else None
         res = simulate(built, seeds, full_record=full_record, progress=cb)
-        runs[key] = DenoiserRun(key, built, res, run_metrics(res), _loop_figures(built, seeds))
-    ref = "none" if "none" in runs else next(iter(runs))
+        loop = _loop_figures(built, seeds)
+        runs[name] = ConfigRun(name, built, res, run_metrics(res), loop, list(configs[name]), how)
     cr = CompareResult(scn0, seeds, runs, ref, {})
     cr.summary = summarise(cr)
     return cr
@@ -143,9 +240,16 @@ def run_compare(
 
 def summarise(cr: CompareResult) -> dict:
     """Means, CIs, paired differences to the reference, drift RMS, loop figures."""
-    out: dict = {"scenario": cr.scenario.name, "seeds": cr.seeds, "reference": cr.reference, "denoisers": {}}
+    out: dict = {"scenario": cr.scenario.name, "seeds": cr.seeds, "reference": cr.reference, "configs": {}}
     for den, run in cr.runs.items():
-        d: dict = {"status": {m["seed"]: m["status"] for m in run.metrics}, "axes": {}}
+        d: dict = {
+            "overrides": run.overrides,
+            "denoiser": run.built.scenario.denoiser.name,
+            "gains": run.gains,
+            "pi": {a: {"kp": lp.kp, "ki": lp.ki} for a, lp in run.built.loops.items()},
+            "status": {m["seed"]: m["status"] for m in run.metrics},
+            "axes": {},
+        }
         for axis in AXES:
             ax: dict = {}
             for met in METRICS:
@@ -180,7 +284,7 @@ def summarise(cr: CompareResult) -> dict:
             ax["drift_diff_to_ref"] = {"mean": float(m), "ci95": float(h)}
             ax["loop"] = run.loop[axis]
             d["axes"][axis] = ax
-        out["denoisers"][den] = d
+        out["configs"][den] = d
     return out
 
 

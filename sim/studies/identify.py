@@ -56,13 +56,11 @@ def identify_denoiser(
     )
     path = built.file
     sets = [f"command.sines=[{sines}]", "command.steps=[]", f"duration_s={duration_s}", "output.recording=false"]
-    # re-load the scenario as built (gains pinned by the caller) with the multisine added
+    # the loop as built (its gains and blocks kept), run with the multisine command
     base = scn.model_dump(mode="json", exclude_unset=True)
     from sim.core.scenario import apply_overrides, validate
 
-    data = apply_overrides(base, sets, path)
-    s2 = validate(data, path)
-    b2 = resolve(s2, path)
+    b2 = built.replace(scenario=validate(apply_overrides(base, sets, path), path))
     res = simulate(b2, seeds)
     k0 = int(settle_s * scn.control_hz)
     n = res.n_done

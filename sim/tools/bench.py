@@ -25,26 +25,26 @@ def _bare(model: mujoco.MjModel, n_steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _same_gains(scenario: Path, base: list[str]) -> list[str]:
-    """Overrides that pin the PI gains designed for the scenario as it is, so that a run
-    with another denoiser times the same loop plus the filter (the filter's lag may make
-    the closed-loop spec itself infeasible)."""
-    from sim.core.resolve import resolve
+def _with_denoiser(scenario: Path, base: list[str], spec: str):
+    """The scenario with ``base`` and denoiser ``spec`` (``name:key=value``), with the PI
+    gains designed for the scenario as it is pinned, so that a run with another denoiser
+    times the same loop plus the filter (the filter's lag may make the closed-loop spec
+    itself infeasible)."""
+    from sim.core.resolve import resolve, resolve_pinned
     from sim.core.scenario import load_scenario
-    from sim.studies.compare import pinned_gains
+    from sim.studies.compare import _parse_denoiser
 
-    return pinned_gains(resolve(load_scenario(scenario, base), scenario))
+    name, psets = _parse_denoiser(spec)
+    ref = resolve(load_scenario(scenario, base), scenario)
+    return resolve_pinned(load_scenario(scenario, base + [f"denoiser.name={name}"] + psets), scenario, ref)
 
 
 def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: int) -> dict:
     """Wall times of one run of ``scenario`` with ``denoiser`` and of the bare loop."""
-    from sim.core.resolve import resolve
     from sim.core.runner import simulate
-    from sim.core.scenario import load_scenario
 
-    base = [f"duration_s={duration_s}", "output.recording=false"]
-    scn = load_scenario(scenario, base + _same_gains(scenario, base) + [f"denoiser.name={denoiser}"])
-    built = resolve(scn, scenario)
+    built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
+    scn = built.scenario
     simulate(built, [scn.seed])  # compile / warm caches
     n_steps = scn.n_ticks * scn.n_sub
     loop, bare = [], []
@@ -84,15 +84,10 @@ def measure_batch(
 ) -> dict:
     """Throughput of an ``n_runs``-seed batch (gimbal-steps per second) against a bare
     single ``mj_step`` loop of the same model, measured in the same call."""
-    from sim.core.resolve import resolve
     from sim.core.runner import simulate
-    from sim.core.scenario import load_scenario
-    from sim.studies.compare import _parse_denoiser
 
-    base = [f"duration_s={duration_s}", "output.recording=false"]
-    name, psets = _parse_denoiser(denoiser)
-    scn = load_scenario(scenario, base + _same_gains(scenario, base) + [f"denoiser.name={name}"] + psets)
-    built = resolve(scn, scenario)
+    built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
+    scn = built.scenario
     seeds = [scn.seed + i for i in range(n_runs)]
     simulate(built, seeds[:2], nthread=nthread)  # compile
     n_steps = scn.n_ticks * scn.n_sub
@@ -141,10 +136,9 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
     import numpy as np
 
     from filters.base import LTIDenoiser
+    from filters.simple import NoneDenoiser
     from sim.core import kernel
-    from sim.core.resolve import SENSOR_OFFSETS, resolve
-    from sim.core.scenario import load_scenario
-    from sim.studies.compare import _parse_denoiser
+    from sim.core.resolve import SENSOR_OFFSETS
 
     def kernel_time(built, den, n):
         built = built.with_denoiser(den)
@@ -178,17 +172,14 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
         return best / n_ticks
 
     out = []
-    base_sets = ["output.recording=false"]
-    pins = _same_gains(scenario, base_sets)
     for spec in denoisers:
-        name, psets = _parse_denoiser(spec)
-        built = resolve(load_scenario(scenario, base_sets + pins + [f"denoiser.name={name}"] + psets), scenario)
+        built = _with_denoiser(scenario, ["output.recording=false"], spec)
         row = {"denoiser": spec}
         for n in (64, 1):
             den = built.new_denoiser()
             if isinstance(den, LTIDenoiser):
-                none = resolve(load_scenario(scenario, base_sets + pins + ["denoiser.name=none"]), scenario)
-                dt = kernel_time(built, den, n) - kernel_time(none, none.new_denoiser(), n)
+                none = NoneDenoiser(NoneDenoiser.Params(), built.scenario.control_hz)
+                dt = kernel_time(built, den, n) - kernel_time(built, none, n)
                 row["path"] = "compiled kernel"
             else:
                 den.reset(n, 2)
