@@ -68,3 +68,101 @@ def test_drift_does_not_depend_on_a_denoiser_with_dc_gain(cr) -> None:
             d = cr.summary["configs"][den]["axes"][axis]["drift_diff_to_ref"]
             rms = cr.summary["configs"]["none"]["axes"][axis]["drift_rms_urad_per_s"]
             assert abs(d["mean"]) <= d["ci95"] + 0.02 * rms, (den, axis, d, rms)
+
+
+# ------------------------------------------------------------------ --configs
+
+Q = Path("scenarios/quickstart.yaml")
+QCONFIGS = Path("scenarios/configs/quickstart_loops.yaml")
+QSETS = ["duration_s=3", "output.recording=false"]
+
+
+@pytest.fixture(scope="module")
+def qcr():
+    from sim.studies.compare import load_configs, run_configs
+
+    return run_configs(Q, load_configs(QCONFIGS), 2, QSETS, full_record=False, configs_file=QCONFIGS)
+
+
+@pytest.mark.slow
+def test_configs_keys_and_gains(qcr, tmp_path: Path) -> None:
+    names = ["reference", "faster-loop", "lowpass", "prefilter"]
+    assert list(qcr.runs) == names and qcr.reference == "reference"
+    summ = qcr.summary["configs"]
+    assert list(summ) == names
+    assert {n: summ[n]["gains"] for n in names} == {
+        "reference": "designed",
+        "faster-loop": "designed",
+        "lowpass": "pinned",
+        "prefilter": "designed",
+    }
+    assert summ["lowpass"]["overrides"] == ["denoiser.name=lowpass"]
+    ref = summ["reference"]["pi"]
+    assert summ["lowpass"]["pi"] == ref  # pinned: the reference's gains, bit for bit
+    for axis in AXES:
+        assert summ["faster-loop"]["pi"][axis]["kp"] != ref[axis]["kp"]
+        assert summ["faster-loop"]["pi"][axis]["ki"] != ref[axis]["ki"]
+    # the pinned loop's report is that of its own loop (the lowpass in it), with the gains
+    lp = qcr.runs["lowpass"].built
+    assert lp.scenario.controller.closed_loop is None
+    assert lp.reports["azimuth"].kp == ref["azimuth"]["kp"]
+    assert lp.reports["azimuth"].phase_margin_deg < qcr.runs["reference"].built.reports["azimuth"].phase_margin_deg
+    write_outputs(qcr, tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "compare.csv")))
+    assert len(rows) == 4 * 2 * 2
+    assert [r["config"] for r in rows[::4]] == names
+    assert {r["gains"] for r in rows if r["config"] == "lowpass"} == {"pinned"}
+    assert json.loads((tmp_path / "summary.json").read_text())["configs"]["lowpass"]["gains"] == "pinned"
+
+
+@pytest.mark.slow
+def test_configs_reference_is_a_plain_run(qcr) -> None:
+    """The reference configuration's metrics are those of ``losim run`` on the same seeds."""
+    from sim.output.run_report import run_scenario
+
+    _, _, runs = run_scenario(Q, QSETS, 2, full_record=False)
+    got = qcr.runs["reference"].metrics
+    assert [m["seed"] for m in got] == [m["seed"] for m in runs] == qcr.seeds
+    for a, b in zip(got, runs, strict=True):
+        assert a["axes"] == b["axes"]
+
+
+def _compare_cli(args: list[str]):
+    from typer.testing import CliRunner
+
+    from sim.cli import app
+
+    return CliRunner().invoke(app, ["compare", str(Q), "--seeds", "2", *args])
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        ("- a\n- b\n", "cfg.yaml: a configs file maps"),
+        ("ref: []\nfast: controller.closed_loop.natural_hz=30\n", "cfg.yaml: fast: a list of KEY=VALUE"),
+        ("ref: []\nfast: [controller.closed_loop.natural_hz]\n", "cfg.yaml: fast: controller.closed_loop.natural_hz:"),
+        ("ref: []\nbad: [gyro.no_such_key=1]\n", "cfg.yaml: bad: gyro.no_such_key: unknown key"),
+        (
+            "ref: []\nfast: [controller.closed_loop.natural_hz=400]\n",
+            "cfg.yaml: fast: controller.closed_loop.natural_hz:",
+        ),
+        ("ref: [denoiser.name=nope]\n", "cfg.yaml: ref: denoiser"),
+        ("ref: [\n", "cfg.yaml: malformed YAML"),
+    ],
+)
+def test_configs_file_errors(tmp_path: Path, text: str, where: str) -> None:
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    r = _compare_cli(["--configs", str(cfg), "--out", str(out), "--set", "duration_s=3"])
+    assert r.exit_code == 2, r.output
+    line = r.stderr.strip() if hasattr(r, "stderr") else r.output.strip()
+    assert len(line.splitlines()) == 1 and line.startswith(f"losim: {tmp_path}/"), line
+    assert where in line, line
+    assert not out.exists()
+
+
+def test_configs_file_missing(tmp_path: Path) -> None:
+    r = _compare_cli(["--configs", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "none.yaml: no such configs file" in r.stderr
+    assert not (tmp_path / "out").exists()
