@@ -35,7 +35,9 @@ def test_outputs(cr, tmp_path: Path) -> None:
     write_outputs(cr, tmp_path)
     rows = list(csv.DictReader(open(tmp_path / "compare.csv")))
     assert len(rows) == 3 * 6 * 2
-    assert {r["denoiser"] for r in rows} == {"none", "lowpass", "kalman-ar2:from_gyro=true"}
+    assert {r["config"] for r in rows} == {"none", "lowpass", "kalman-ar2:from_gyro=true"}
+    assert {r["denoiser"] for r in rows} == {"none", "lowpass", "kalman-ar2"}
+    assert {r["gains"] for r in rows} == {"pinned"}
     summ = json.loads((tmp_path / "summary.json").read_text())
     ax = summ["configs"]["lowpass"]["axes"]["elevation"]
     assert {"mean", "ci95", "diff_to_ref", "diff_ci95"} <= set(ax["jitter_rms_urad"])

@@ -11,7 +11,7 @@ import numpy as np
 from sim.core.resolve import resolve
 from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
-from sim.tools.bench import _same_gains
+from sim.tools.bench import _with_denoiser
 
 QS = Path("scenarios/quickstart.yaml")
 SHORT = ["duration_s=2.5", "output.recording=false"]
@@ -34,12 +34,9 @@ def test_same_scenario_same_metrics_json(tmp_path: Path) -> None:
 
 
 def test_changing_the_denoiser_keeps_the_gyro_noise() -> None:
-    base = SHORT
-    pinned = _same_gains(QS, base)
     res = {}
     for den in ("none", "lowpass"):
-        b = resolve(load_scenario(QS, base + pinned + [f"denoiser.name={den}"]), QS)
-        res[den] = simulate(b, [3])
+        res[den] = simulate(_with_denoiser(QS, SHORT, den), [3])
     assert np.array_equal(res["none"].gyro_err, res["lowpass"].gyro_err)
     # ... while the loop itself did change
     assert not np.array_equal(res["none"].rec, res["lowpass"].rec)
