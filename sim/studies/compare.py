@@ -1,11 +1,13 @@
-"""``losim compare``: denoisers in the loop on the same seeds, with paired statistics.
+"""``losim compare``: configurations in the loop on the same seeds, with paired statistics.
 
-Every denoiser runs on the same N seeds (common random numbers: the gyro noise and the
-base motion of seed ``s`` are identical for all denoisers, ``models.rng``), as one batch
-per denoiser.  The PI gains are the scenario's (designed once, for the scenario's own
-denoiser) and pinned for every denoiser, so that a difference in LOS error is the
-denoiser's alone; each denoiser's phase margin and bandwidth come from the linear model
-with its transfer function in the loop.
+A configuration is a list of ``KEY=VALUE`` overrides (``--set`` values; a configs file,
+:func:`load_configs`, or one per denoiser for ``--denoisers``, :func:`denoiser_configs`).
+Every configuration runs on the same N seeds (common random numbers: the gyro noise and
+the base motion of seed ``s`` are identical for all, ``models.rng``), as one batch each.
+The PI gains are designed once (for the reference; for ``--denoisers``, for the scenario
+as it is) and pinned on the Resolved (``sim.core.resolve.pin_gains``) in every
+configuration but one that overrides a key of :data:`DESIGN_KEYS`, which designs its own;
+each configuration's phase margin and bandwidth come from the linear model of its loop.
 
 Per axis and metric: mean with its 95 % t-interval over the seeds, and the paired
 difference to ``none`` (the first denoiser when ``none`` is absent) with its interval.
@@ -109,9 +111,6 @@ class ConfigRun:
     loop: dict[str, dict] = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)
     gains: str = "pinned"
-
-
-DenoiserRun = ConfigRun  # the name of before
 
 
 @dataclass
