@@ -1,4 +1,4 @@
-"""The Denoiser protocol and the linear time-invariant base class.
+"""The Denoiser protocol, its conformance check, and the linear time-invariant base class.
 
 A denoiser sits between the gyro and the PI (GUIDE §3).  Arrays are ``(n_runs, n_axes)``
 per sample; ``process`` takes ``(n_samples, n_runs, n_axes)``.  A causal denoiser's
@@ -7,46 +7,407 @@ also receives ``u``, the amplifier output of the previous tick (the known motor 
 
 An LTI denoiser is a discrete state-space system per axis, ``x' = A x + B [g, u]``,
 ``y = C x + D [g, u]``, at the control rate; the loop kernel runs it compiled, and its
-transfer function from ``g`` to ``y`` enters the linear model of the loop.
+transfer function from ``g`` to ``y`` enters the linear model of the loop.  The loop
+recognises one by ``isinstance(den, LTIDenoiser)``: an LTI denoiser subclasses
+:class:`LTIDenoiser` and sets its matrices; any other denoiser is stepped from Python.
+
+:class:`Denoiser` is the whole contract: every member that the loop (``sim.core.runner``),
+the studies (``sim.studies``), the tools (``sim.tools``) and the registry
+(``filters.registry.make_denoiser``) use.  :func:`protocol_problems` checks a class against
+it (members, their kinds and signatures), :func:`instance_problems` an instance; the
+registry runs both on every plug-in (``docs/plugins.md``).
 """
 
 from __future__ import annotations
 
+import functools
+import inspect
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import control
 import numpy as np
+from pydantic import BaseModel
 
 from models.base.errors import check_finite
 
-__all__ = ["Denoiser", "LTIDenoiser", "check_finite"]
+__all__ = [
+    "Denoiser",
+    "GyroDerived",
+    "PlantDerived",
+    "LTIDenoiser",
+    "check_finite",
+    "protocol_problems",
+    "instance_problems",
+]
 
 
 @runtime_checkable
 class Denoiser(Protocol):
-    """What the loop and the offline tools need of a denoiser."""
+    """What the loop, the studies, the tools and the registry need of a denoiser.
+
+    A ``typing.Protocol``, not an abstract base class: the built-in denoisers are not one
+    hierarchy (the LTI ones derive from :class:`LTIDenoiser`; ``wavelet``,
+    ``wavelet-causal`` and the time-varying ``kalman-ar2`` are plain classes; the registered
+    ``kalman-ar2`` is a factory whose ``__new__`` returns one of its two forms), and a
+    plug-in should not have to inherit from anything losim-specific (nor take on its
+    metaclass) unless it wants the compiled LTI path.  An ABC's own check would also be too
+    weak: it fires only at instantiation and only for abstract methods, not for the class
+    attributes (``name``, ``Params``, ...) nor for signatures.  So the contract is stated
+    here structurally (a static type checker verifies it), and checked explicitly, class
+    and signatures, by :func:`protocol_problems` when the registry loads a plug-in
+    (``isinstance(obj, Denoiser)``, which ``runtime_checkable`` allows, only tests that the
+    names exist).
+
+    Class attributes
+    ----------------
+    name : str
+        The registered name (``denoiser.name``; a plug-in's entry-point name).  Reports and
+        error messages use it.
+    Params : type[pydantic.BaseModel]
+        Model of the parameters (``denoiser.params``); a ``models.base.schema.StrictModel``
+        refuses unknown keys.  ``make_denoiser`` calls ``Params(**params)`` and reports a
+        ``ValidationError`` against ``denoiser.params.<key>``.
+    needs_input : bool
+        True: :meth:`step` and :meth:`process` also take ``u``, the amplifier output of the
+        previous tick.  (An LTI denoiser that takes ``u`` must also give the loop model its
+        feedback path, which only ``kalman-colored`` does; the registry refuses such a
+        plug-in.)
+    offline : bool
+        True: non-causal (reads the whole record); refused in the loop, used by
+        ``losim denoise`` only.
+
+    Instance attributes
+    -------------------
+    params : pydantic.BaseModel
+        The ``Params`` it was built with (``sim.studies.analyze`` pins them).
+    sample_hz : float
+        Its sample rate, Hz (the loop's control rate).
+    n_axes : int
+        Number of axes it was built for.
+
+    Notes
+    -----
+    Optional capabilities are separate protocols: :class:`GyroDerived`
+    (``params.from_gyro: true``) and :class:`PlantDerived` (``params.from_plant: true``);
+    :func:`protocol_problems` checks their signatures when a class has them.
+    """
 
     name: ClassVar[str]
+    Params: ClassVar[type[BaseModel]]
     needs_input: ClassVar[bool]
     offline: ClassVar[bool]
 
+    params: BaseModel
+    sample_hz: float
+    n_axes: int
+
+    def __init__(self, params: Any, sample_hz: float, n_axes: int = 2) -> None:  # pragma: no cover - protocol
+        """Build from validated parameters for ``n_axes`` axes at ``sample_hz``.
+
+        Parameters
+        ----------
+        params : Params
+            The validated parameters.
+        sample_hz : float
+            Sample rate, Hz (the loop's control rate).
+        n_axes : int
+            Number of axes (2 in the loop, 1 in ``losim denoise``).
+
+        Raises
+        ------
+        ValueError
+            Parameters that are valid one by one but impossible together or at this rate
+            (``make_denoiser`` reports the message against ``denoiser.params``).
+        """
+
     @property
     def latency_s(self) -> float:  # pragma: no cover - protocol
-        """Group delay at low frequency, s (0 for a filter with no delay)."""
+        """Group delay at low frequency, s (0 for a filter with no delay); reports and ``losim compare``."""
+        ...
 
     def reset(self, n_runs: int, n_axes: int) -> None:  # pragma: no cover - protocol
-        """Clear the state for a batch of ``n_runs`` runs of ``n_axes`` axes."""
+        """Clear the state for a batch of ``n_runs`` runs of ``n_axes`` axes.
 
-    def step(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover
-        """One causal sample for every run and axis."""
+        Raises
+        ------
+        ValueError
+            ``n_axes`` differs from the one it was built for.
+        """
 
-    def process(self, xs: np.ndarray, us: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover
-        """A whole record, ``(n, n_runs, n_axes)``."""
+    def step(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover - protocol
+        """One causal sample for every run and axis.
 
-    def transfer_function(self) -> control.TransferFunction | None:  # pragma: no cover
-        """Discrete transfer function from gyro to output (LTI), else None."""
+        Parameters
+        ----------
+        x : ndarray, shape (n_runs, n_axes)
+            Gyro rate, rad/s.
+        u : ndarray, shape (n_runs, n_axes), optional
+            Amplifier output of the previous tick (given when ``needs_input``).
+
+        Returns
+        -------
+        ndarray, shape (n_runs, n_axes)
+            The denoised rate, rad/s.  A non-finite sample of one run must not touch the
+            others of the batch.
+
+        Raises
+        ------
+        TypeError
+            An offline denoiser (it has no causal step).
+        """
+        ...
+
+    def process(self, xs: np.ndarray, us: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover - protocol
+        """A whole record from a fresh state.
+
+        Parameters
+        ----------
+        xs : ndarray, shape (n, n_runs, n_axes)
+            Gyro rates, rad/s.
+        us : ndarray, shape (n, n_runs, n_axes), optional
+            Amplifier outputs (``needs_input``).
+
+        Returns
+        -------
+        ndarray, shape (n, n_runs, n_axes)
+            Equal to the :meth:`step` loop for a causal denoiser.
+
+        Raises
+        ------
+        models.base.errors.DivergenceError
+            A non-finite input sample (``check_finite``), naming its first index.
+        """
+        ...
+
+    def transfer_function(self, axis: int = 0) -> control.TransferFunction | None:  # pragma: no cover - protocol
+        """Discrete transfer function from the gyro to the output of ``axis`` (LTI), else None.
+
+        The loop's linear model uses it for an :class:`LTIDenoiser`; ``None`` makes
+        ``losim compare`` identify the denoiser by sine sweeps instead.
+        """
+        ...
+
+    def dc_gain(self, axis: int = 0) -> float:  # pragma: no cover - protocol
+        """Steady-state gain from the gyro to the output of ``axis`` (``describe``, ``losim denoise``)."""
+        ...
+
+    def describe(self) -> dict[str, Any]:  # pragma: no cover - protocol
+        """Facts for reports: at least ``name``, ``latency_s`` and ``dc_gain``."""
+        ...
 
 
+@runtime_checkable
+class GyroDerived(Protocol):
+    """A denoiser that can take its parameters from the scenario's gyro (``params.from_gyro: true``)."""
+
+    @classmethod
+    def params_from_gyro(cls, gyro: Any, sample_hz: float) -> BaseModel:  # pragma: no cover - protocol
+        """Parameters from a resolved ``models.gyro.GyroConfig`` at ``sample_hz``.
+
+        Raises
+        ------
+        ValueError
+            The gyro model is not one it can use (reported against ``denoiser.params.from_gyro``).
+        """
+        ...
+
+
+@runtime_checkable
+class PlantDerived(Protocol):
+    """A denoiser that can take its parameters from the gyro and the loop plant (``params.from_plant: true``)."""
+
+    @classmethod
+    def params_from_plant(cls, gyro: Any, sample_hz: float, plant: Any) -> BaseModel:  # pragma: no cover
+        """Parameters from a resolved gyro and a ``filters.kalman_colored.PlantContext``.
+
+        Raises
+        ------
+        ValueError
+            What it cannot model (reported against ``denoiser.params.from_plant``).
+        """
+        ...
+
+
+# ----------------------------------------------------------------------------- conformance
+_P = inspect.Parameter
+_POSITIONAL = (_P.POSITIONAL_ONLY, _P.POSITIONAL_OR_KEYWORD)
+
+
+def _is_classvar(annotation: Any) -> bool:
+    text = annotation if isinstance(annotation, str) else repr(annotation)
+    return text.startswith(("ClassVar", "typing.ClassVar"))
+
+
+def _contract(proto: type) -> dict[str, dict[str, Any]]:
+    """The members a protocol class declares, by kind, read from the class itself (so the
+    check cannot drift from the declaration): class and instance attributes from its
+    annotations, properties, methods (with ``__init__``) and classmethods with signatures."""
+    ann = proto.__dict__.get("__annotations__", {})
+    out: dict[str, dict[str, Any]] = {"class": {}, "instance": {}, "property": {}, "method": {}, "classmethod": {}}
+    for name, a in ann.items():
+        out["class" if _is_classvar(a) else "instance"][name] = a
+    for name, obj in proto.__dict__.items():
+        if isinstance(obj, property):
+            out["property"][name] = obj
+        elif isinstance(obj, classmethod):
+            out["classmethod"][name] = inspect.signature(obj.__func__)
+        elif inspect.isfunction(obj) and (name == "__init__" or not name.startswith("_")):
+            if obj.__qualname__ == f"{proto.__qualname__}.{name}":  # not typing's own __init__
+                out["method"][name] = inspect.signature(obj)
+    return out
+
+
+def _fmt(name: str, sig: inspect.Signature) -> str:
+    parts = []
+    for p in sig.parameters.values():
+        s = {_P.VAR_POSITIONAL: "*", _P.VAR_KEYWORD: "**"}.get(p.kind, "") + p.name
+        parts.append(s if p.default is _P.empty else f"{s}={p.default!r}")
+    return f"{name}({', '.join(parts)})"
+
+
+def _same_default(a: Any, b: Any) -> bool:
+    try:
+        return a is b or bool(a == b)
+    except Exception:  # an array default, say: not the protocol's
+        return False
+
+
+def _accepts(impl: inspect.Signature, proto: inspect.Signature, first_is_bound: bool) -> bool:
+    """Whether ``impl`` takes every call ``proto`` allows: the same positional names in the
+    same order (the first, ``self``/``cls``, under any name when ``first_is_bound``), the same
+    defaults; extra parameters only with a default (or ``*args``/``**kwargs``)."""
+    ip = [p for p in impl.parameters.values() if p.kind in _POSITIONAL]
+    pp = [p for p in proto.parameters.values() if p.kind in _POSITIONAL]
+    var_pos = any(p.kind is _P.VAR_POSITIONAL for p in impl.parameters.values())
+    var_kw = any(p.kind is _P.VAR_KEYWORD for p in impl.parameters.values())
+    for i, p in enumerate(pp):
+        if i >= len(ip):
+            if not (var_pos and var_kw):
+                return False
+            continue
+        q = ip[i]
+        if q.name != p.name and not (i == 0 and first_is_bound):
+            return False
+        if p.default is not _P.empty and (q.default is _P.empty or not _same_default(q.default, p.default)):
+            return False
+    if any(q.default is _P.empty for q in ip[len(pp) :]):
+        return False
+    return not any(p.kind is _P.KEYWORD_ONLY and p.default is _P.empty for p in impl.parameters.values())
+
+
+def _signature(obj: Any) -> inspect.Signature | None:
+    try:
+        return inspect.signature(obj)
+    except (TypeError, ValueError):
+        return None
+
+
+def _class_attr_problem(cls: type, name: str) -> str | None:
+    value = getattr(cls, name)
+    if name == "name" and not (isinstance(value, str) and value):
+        return f"name must be a non-empty str, not {value!r}"
+    if name == "Params" and not (isinstance(value, type) and issubclass(value, BaseModel)):
+        return f"Params must be a pydantic model class (a models.base.schema.StrictModel), not {value!r}"
+    if name in ("needs_input", "offline") and not isinstance(value, bool):
+        return f"{name} must be a bool, not {value!r}"
+    return None
+
+
+def _problems(cls: type, proto: type) -> list[str]:
+    c = _contract(proto)
+    out = []
+    for name in c["class"]:
+        if not hasattr(cls, name):
+            out.append(f"missing class attribute {name}")
+        elif (why := _class_attr_problem(cls, name)) is not None:
+            out.append(why)
+    for name in c["property"]:
+        if not hasattr(cls, name):
+            out.append(f"missing property {name}")
+            continue
+        raw = inspect.getattr_static(cls, name)
+        number = isinstance(raw, (int, float)) and not isinstance(raw, bool)
+        if not (number or isinstance(raw, (property, functools.cached_property))):
+            out.append(f"{name} must be a property (or a number), not {type(raw).__name__}")
+    for name, sig in c["method"].items():
+        if name == "__init__":
+            got = _signature(cls)
+            want = sig.replace(parameters=list(sig.parameters.values())[1:])
+            if got is not None and not _accepts(got, want, first_is_bound=False):
+                out.append(f"constructor {_fmt('', got)} does not match the protocol's {_fmt('', want)}")
+            continue
+        if not hasattr(cls, name):
+            out.append(f"missing method {_fmt(name, sig)}")
+            continue
+        raw = inspect.getattr_static(cls, name)
+        if not inspect.isfunction(raw):
+            out.append(f"{name} must be a plain method {_fmt(name, sig)}, not a {type(raw).__name__}")
+            continue
+        got = _signature(raw)
+        if got is not None and not _accepts(got, sig, first_is_bound=True):
+            out.append(f"{_fmt(name, got)} does not match the protocol's {_fmt(name, sig)}")
+    for name, sig in c["classmethod"].items():
+        raw = inspect.getattr_static(cls, name)
+        if not isinstance(raw, classmethod):
+            out.append(f"{name} must be a classmethod {_fmt(name, sig)}, not a {type(raw).__name__}")
+            continue
+        got = _signature(raw.__func__)
+        if got is not None and not _accepts(got, sig, first_is_bound=True):
+            out.append(f"{_fmt(name, got)} does not match the protocol's {_fmt(name, sig)}")
+    return out
+
+
+def protocol_problems(cls: Any) -> list[str]:
+    """What keeps ``cls`` from being a :class:`Denoiser` class (empty: it conforms).
+
+    Checks every class attribute (present, of its kind), property, method and the
+    constructor of :class:`Denoiser` (present, and a signature that takes every call the
+    protocol allows: the same parameter names in the same order, the same defaults, extra
+    parameters only with defaults), and the signatures of the optional
+    :class:`GyroDerived` / :class:`PlantDerived` classmethods when the class has them.
+    Instance attributes are checked on an instance (:func:`instance_problems`).
+
+    Parameters
+    ----------
+    cls : object
+        The class to check (anything else is one problem).
+
+    Returns
+    -------
+    list of str
+        One line per problem, e.g. ``"missing method step(self, x, u=None)"``.
+    """
+    if not isinstance(cls, type):
+        return [f"is a {type(cls).__name__}, not a class"]
+    out = _problems(cls, Denoiser)
+    for proto in (GyroDerived, PlantDerived):
+        (name,) = _contract(proto)["classmethod"]
+        if hasattr(cls, name):
+            out += _problems(cls, proto)
+    return out
+
+
+def instance_problems(den: Any) -> list[str]:
+    """The :class:`Denoiser` instance attributes that ``den`` lacks after ``__init__``
+    (empty: it has them all).
+
+    Parameters
+    ----------
+    den : object
+        A built denoiser.
+
+    Returns
+    -------
+    list of str
+        One line per problem, e.g. ``"no attribute params after __init__ (set self.params)"``.
+    """
+    out = []
+    for name in _contract(Denoiser)["instance"]:
+        if not hasattr(den, name):
+            out.append(f"no attribute {name} after __init__ (set self.{name})")
+    if hasattr(den, "params") and not isinstance(den.params, BaseModel):
+        out.append(f"params must be its Params instance, not {type(den.params).__name__}")
+    return out
 
 
 class LTIDenoiser:
@@ -54,13 +415,23 @@ class LTIDenoiser:
 
     Shapes: ``A (n_axes, n, n)``, ``B (n_axes, n, 2)``, ``C (n_axes, n)``, ``D (n_axes, 2)``;
     column 1 of ``B``/``D`` is the known-input channel (zero unless ``needs_input``).
+
+    It implements the whole :class:`Denoiser` protocol but ``name``, ``Params`` and the
+    constructor: a subclass sets ``name`` and ``Params``, and its
+    ``__init__(self, params, sample_hz, n_axes=2)`` calls
+    ``LTIDenoiser.__init__(self, sample_hz, n_axes)``, sets ``self.params = params`` and the
+    matrices.  The loop runs it inside the compiled tick kernel (:meth:`state_space`) and puts
+    :meth:`transfer_function` in its linear model.
     """
 
     name: ClassVar[str] = "lti"
     needs_input: ClassVar[bool] = False
     offline: ClassVar[bool] = False
+    params: BaseModel
 
     def __init__(self, sample_hz: float, n_axes: int = 2) -> None:
+        """An identity of order 0 (``D = [1, 0]``) for ``n_axes`` axes at ``sample_hz``; a
+        subclass's constructor calls it first, then sets its matrices."""
         self.sample_hz = float(sample_hz)
         self.n_axes = n_axes
         self.A = np.zeros((n_axes, 0, 0))

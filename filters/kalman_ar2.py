@@ -217,8 +217,45 @@ class KalmanAR2Denoiser:
             cls = KalmanAR2Steady if params.steady_state else KalmanAR2TimeVarying
         return super().__new__(cls)
 
+    # -- the rest of the Denoiser protocol (filters.base.Denoiser) ---------------------
+    # Every instance is a KalmanAR2Steady or a KalmanAR2TimeVarying (``__new__``); each
+    # implements these, and this class comes last in their bases, so these declarations
+    # only make the registered class carry the whole protocol.
+    params: KalmanAR2Params
+    sample_hz: float
+    n_axes: int
 
-class KalmanAR2Steady(KalmanAR2Denoiser, _KalmanCommon, LTIDenoiser):
+    @property
+    def latency_s(self) -> float:  # pragma: no cover - declaration
+        """Low-frequency group delay, s (of the converged filter for the time-varying form)."""
+        raise NotImplementedError
+
+    def reset(self, n_runs: int, n_axes: int) -> None:  # pragma: no cover - declaration
+        """Clear the state of every run and axis."""
+        raise NotImplementedError
+
+    def step(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover - declaration
+        """One sample for every run and axis."""
+        raise NotImplementedError
+
+    def process(self, xs: np.ndarray, us: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover
+        """A whole record ``(n, runs, axes)`` from the initial state."""
+        raise NotImplementedError
+
+    def transfer_function(self, axis: int = 0) -> control.TransferFunction | None:  # pragma: no cover
+        """Gyro-to-output transfer function (steady-state form), None for the time-varying one."""
+        raise NotImplementedError
+
+    def dc_gain(self, axis: int = 0) -> float:  # pragma: no cover - declaration
+        """Steady-state gain from the gyro to the output."""
+        raise NotImplementedError
+
+    def describe(self) -> dict[str, Any]:  # pragma: no cover - declaration
+        """Name, form, model, gain, latency and DC gain, for reports."""
+        raise NotImplementedError
+
+
+class KalmanAR2Steady(_KalmanCommon, LTIDenoiser, KalmanAR2Denoiser):
     """Constant-gain (Riccati) form of seed eq. 18, as an LTI state-space per axis."""
 
     def __init__(self, params: KalmanAR2Params, sample_hz: float, n_axes: int = 2) -> None:
@@ -238,7 +275,7 @@ class KalmanAR2Steady(KalmanAR2Denoiser, _KalmanCommon, LTIDenoiser):
         return self._describe()
 
 
-class KalmanAR2TimeVarying(KalmanAR2Denoiser, _KalmanCommon):
+class KalmanAR2TimeVarying(_KalmanCommon, KalmanAR2Denoiser):
     """Time-varying form of seed eq. 18 (gain ``K_k`` from ``P_k``), vectorised over the batch.
 
     Not LTI: it runs by :meth:`step` in the loop.  Its gain converges to the steady-state

@@ -1,4 +1,13 @@
-"""Registry of denoisers by name, and the scenario's ``denoiser`` section."""
+"""Registry of denoisers by name (built-ins and plug-ins), and the scenario's ``denoiser`` section.
+
+:data:`REGISTRY` is a :class:`filters.plugins.Registry` of group ``losim.denoisers``: the
+built-in denoisers, plus every class that an installed distribution declares as an entry
+point of that group (``name = package.module:Class``; ``docs/plugins.md``).  Plug-ins are
+discovered on the first lookup, imported on the first lookup of their name, and checked
+against :class:`filters.base.Denoiser` (:func:`plugin_problems`); a broken one is reported as
+one message naming the entry point (:class:`filters.plugins.PluginError`), which
+:func:`make_denoiser` turns into a :class:`DenoiserSpecError` against ``denoiser.name``.
+"""
 
 from __future__ import annotations
 
@@ -6,24 +15,55 @@ from typing import Any
 
 from pydantic import Field, ValidationError
 
-from filters.base import Denoiser
+from filters.base import Denoiser, LTIDenoiser, instance_problems, protocol_problems
 from filters.kalman_ar2 import KalmanAR2Denoiser
 from filters.kalman_colored import KalmanColoredDenoiser
 from filters.notch import NotchDenoiser
+from filters.plugins import PluginError, Registry
 from filters.simple import LowpassDenoiser, NoneDenoiser
 from filters.wavelet import WaveletDenoiser
 from filters.wavelet_causal import CausalWaveletDenoiser
 from models.base.schema import StrictModel
 
-__all__ = ["DenoiserConfig", "REGISTRY", "register", "make_denoiser", "known"]
+__all__ = [
+    "DenoiserConfig",
+    "DenoiserSpecError",
+    "GROUP",
+    "REGISTRY",
+    "register",
+    "make_denoiser",
+    "known",
+    "denoiser_class",
+    "plugin_problems",
+]
 
-REGISTRY: dict[str, type] = {}
+#: Entry-point group of the denoiser plug-ins.
+GROUP = "losim.denoisers"
+
+
+def plugin_problems(name: str, cls: type) -> list[str]:
+    """What keeps the plug-in class ``cls``, registered as ``name``, from being a denoiser.
+
+    The :class:`filters.base.Denoiser` protocol (:func:`filters.base.protocol_problems`),
+    ``cls.name`` equal to the entry-point name, and no motor-drive input for an LTI one (the
+    loop model's feedback path of such a filter is ``kalman-colored``'s own).
+    """
+    out = protocol_problems(cls)
+    if not out and cls.name != name:
+        out.append(f"its name attribute is '{cls.name}', not the entry-point name '{name}'")
+    if not out and issubclass(cls, LTIDenoiser) and cls.needs_input:
+        out.append(
+            "an LTIDenoiser with needs_input = True is not supported for plug-ins (the loop model has no path for it)"
+        )
+    return out
+
+
+REGISTRY = Registry(GROUP, "denoiser", check=plugin_problems)
 
 
 def register(cls: type) -> type:
-    """Add a denoiser class (with ``name`` and ``Params``) to the registry."""
-    REGISTRY[cls.name] = cls
-    return cls
+    """Add a built-in denoiser class (with ``name`` and ``Params``) to the registry."""
+    return REGISTRY.register(cls)
 
 
 for _cls in (
@@ -39,8 +79,8 @@ for _cls in (
 
 
 def known() -> list[str]:
-    """Names of the registered denoisers."""
-    return sorted(REGISTRY)
+    """Names of the registered denoisers, built-in and plug-in."""
+    return REGISTRY.known()
 
 
 class DenoiserConfig(StrictModel):
@@ -58,6 +98,23 @@ class DenoiserSpecError(ValueError):
         super().__init__(message)
 
 
+def denoiser_class(name: str) -> type:
+    """The class registered as ``name`` (a plug-in is imported and checked on first use).
+
+    Raises
+    ------
+    DenoiserSpecError
+        Against ``denoiser.name``: ``"unknown denoiser 'x'; known: ..."``, or a broken
+        plug-in's message (which names its entry point and what is wrong).
+    """
+    if name not in REGISTRY:
+        raise DenoiserSpecError("denoiser.name", REGISTRY.unknown_message(name))
+    try:
+        return REGISTRY[name]
+    except PluginError as exc:
+        raise DenoiserSpecError("denoiser.name", str(exc)) from None
+
+
 def make_denoiser(
     cfg: DenoiserConfig, sample_hz: float, n_axes: int = 2, gyro: Any = None, plant: Any = None
 ) -> Denoiser:
@@ -67,9 +124,7 @@ def make_denoiser(
     its model from the scenario's resolved gyro (``gyro``, a ``models.gyro.GyroConfig``);
     parameters given beside it override the derived ones.
     """
-    if cfg.name not in REGISTRY:
-        raise DenoiserSpecError("denoiser.name", f"unknown denoiser '{cfg.name}'; known: {', '.join(known())}")
-    cls = REGISTRY[cfg.name]
+    cls = denoiser_class(cfg.name)
     given = dict(cfg.params)
     if given.pop("from_gyro", False):
         derive = getattr(cls, "params_from_gyro", None)
@@ -101,6 +156,10 @@ def make_denoiser(
         den = cls(params, sample_hz, n_axes)
     except ValueError as exc:
         raise DenoiserSpecError("denoiser.params", str(exc)) from None
+    if problems := instance_problems(den):
+        raise DenoiserSpecError(
+            "denoiser.name", f"denoiser '{cfg.name}' ({REGISTRY.origin(cfg.name)}): " + "; ".join(problems)
+        )
     if getattr(den, "offline", False):
         raise DenoiserSpecError(
             "denoiser.name", f"'{cfg.name}' is an offline (non-causal) denoiser; it cannot run in the loop"

@@ -33,6 +33,7 @@ class NoneDenoiser(LTIDenoiser):
 
     def __init__(self, params: NoneParams, sample_hz: float, n_axes: int = 2) -> None:
         super().__init__(sample_hz, n_axes)
+        self.params = params
 
 
 class LowpassDenoiser(LTIDenoiser):

@@ -2,8 +2,8 @@
 
 The reference is made from the code, never written by hand: every key of
 :class:`sim.core.scenario.Scenario` and of the models nested in it, with its dotted path, type,
-default, constraints and description (the pydantic ``Field``), then every denoiser of
-:data:`filters.registry.REGISTRY` with its ``Params``.  ``tests/test_docs.py`` holds the
+default, constraints and description (the pydantic ``Field``), then every built-in denoiser
+of :data:`filters.registry.REGISTRY` with its ``Params`` (not the installed plug-ins).  ``tests/test_docs.py`` holds the
 committed file equal to :func:`generate`, so it cannot go stale.
 
 Paths use the ``--set`` syntax: ``a.b.c``; ``<i>`` stands for a list index
@@ -254,7 +254,8 @@ def _merge_paths(paths: list[str]) -> str | None:
 def _denoiser_params() -> list[tuple[str, type, type[BaseModel]]]:
     from filters.registry import REGISTRY
 
-    return [(name, REGISTRY[name], REGISTRY[name].Params) for name in sorted(REGISTRY)]
+    builtins = REGISTRY.builtins  # not the installed plug-ins: the reference is the same everywhere
+    return [(name, builtins[name], builtins[name].Params) for name in sorted(builtins)]
 
 
 def iter_fields() -> Iterator[FieldDoc]:
@@ -382,7 +383,7 @@ def generate() -> str:
         "## Denoisers (`denoiser.name`)",
         "",
         "`denoiser.name` selects one of these (filters.registry.REGISTRY); `denoiser.params` takes",
-        "that denoiser's own keys.",
+        "that denoiser's own keys.  Installed plug-ins add their own names (docs/plugins.md).",
         "",
     ]
     for name, cls, params in _denoiser_params():
