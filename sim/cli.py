@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import numpy as np
 import typer
@@ -22,7 +22,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, help="losim: close
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: a.b.c=value (YAML value).")]
 
 
-def _fail(msg: str, code: int = 2) -> None:
+def _fail(msg: str, code: int = 2) -> NoReturn:
     one_line = " ".join(str(msg).split())  # a message with newlines still ends as ONE line
     typer.echo(f"losim: {one_line}", err=True)
     raise typer.Exit(code)
@@ -33,6 +33,17 @@ def _input_errors() -> tuple[type[Exception], ...]:
     from filters.registry import DenoiserSpecError
 
     return (ScenarioError, DenoiserSpecError)
+
+
+def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = None) -> list[str]:
+    """The comma-separated denoiser specs of ``option`` (``filters.spec``); a malformed list
+    ends the command with one line."""
+    from filters.spec import SpecError, split_denoiser_specs
+
+    try:
+        return split_denoiser_specs(text)
+    except SpecError as exc:
+        _fail(ScenarioError(file, option, str(exc)).one_line() if file is not None else f"{option}: {exc}")
 
 
 def _one_line(exc: Exception, scenario: Path) -> str:
@@ -120,7 +131,9 @@ def bench(
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
-            run_batch_bench(batch_scenario, batch_duration_s, [d for d in batch_denoisers.split(",") if d], batch_runs)
+            run_batch_bench(
+                batch_scenario, batch_duration_s, _denoiser_specs(batch_denoisers, "--batch-denoisers"), batch_runs
+            )
         if denoiser_costs:
             from sim.tools.bench import denoiser_costs as costs
 
@@ -159,7 +172,7 @@ def compare(
     from sim.output.compare_report import compare_main
 
     try:
-        code = compare_main(scenario, [d for d in denoisers.split(",") if d], seeds, set_ or [], out)
+        code = compare_main(scenario, _denoiser_specs(denoisers, file=scenario), seeds, set_ or [], out)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)
@@ -230,7 +243,7 @@ def denoise(
     from sim.tools.denoise import denoise_main
 
     try:
-        code = denoise_main(files or [], column, sample_hz, units, [d for d in denoisers.split(",") if d], out)
+        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers), out)
     except _input_errors() as exc:
         _fail(_one_line(exc, files[0] if files else Path("denoise")))
     raise typer.Exit(code)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from filters.base import LTIDenoiser
+from filters.spec import parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from sim.core.results import run_metrics, write_json
 from sim.core.runner import Built, SimResult, build, simulate
@@ -73,12 +74,6 @@ class CompareResult:
         return np.array([m["axes"][axis].get(metric, np.nan) for m in self.runs[den].metrics], float)
 
 
-def _parse_denoiser(spec: str) -> tuple[str, list[str]]:
-    """``name`` or ``name:key=value:key=value`` -> (name, --set overrides of its params)."""
-    name, *params = spec.split(":")
-    return name.strip(), [f"denoiser.params.{p}" for p in params if p]
-
-
 def _loop_figures(run: Built, seeds: list[int]) -> dict[str, dict]:
     """Phase margin, gain margin, bandwidth and crossover per axis: from the linear model
     with the denoiser's transfer function (LTI denoisers), or with its describing function
@@ -127,7 +122,8 @@ def run_compare(
     seeds = [scn0.seed + i for i in range(n_seeds)]
     runs: dict[str, DenoiserRun] = {}
     for spec in denoisers:
-        name, psets = _parse_denoiser(spec)
+        name, params = parse_denoiser_spec(spec)
+        psets = spec_overrides(params)
         key = spec
         scn = load_scenario(path, sets + pins + [f"denoiser.name={name}", "denoiser.params={}"] + psets)
         built = build(scn, path)
@@ -213,10 +209,12 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
 
 
 def check_denoisers(denoisers: list[str], file: Path) -> None:
-    """Refuse an unknown denoiser name before any run (one line, with the known ones)."""
-    from filters.registry import known
+    """Refuse a malformed spec, an unknown denoiser name (one line, with the known ones) or a
+    broken plug-in before any run."""
+    from filters.registry import denoiser_class
 
     for spec in denoisers:
-        name, _ = _parse_denoiser(spec)
-        if name not in known():
-            raise ScenarioError(file, "--denoisers", f"unknown denoiser '{name}'; known: {', '.join(known())}")
+        try:
+            denoiser_class(parse_denoiser_spec(spec)[0])
+        except ValueError as exc:  # SpecError, DenoiserSpecError
+            raise ScenarioError(file, "--denoisers", str(exc)) from None

@@ -39,6 +39,7 @@ import numpy as np
 import yaml
 from pydantic import Field, ValidationError
 
+from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
 from sim.core.trace import AXES
@@ -85,6 +86,11 @@ def load_sweep(path: Path) -> SweepConfig:
         raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), e["msg"]) from None
     if not cfg.grid or any(not v for v in cfg.grid.values()):
         raise ScenarioError(path, "grid", "needs at least one key with a non-empty list of values")
+    for i, spec in enumerate(cfg.denoisers):
+        try:
+            parse_denoiser_spec(spec)
+        except SpecError as exc:
+            raise ScenarioError(path, f"denoisers.{i}", str(exc)) from None
     return cfg
 
 
@@ -124,8 +130,8 @@ def run_point(scenario: str, fixed: list[str], point: Point, n_seeds: int) -> li
     from sim.core.scenario import load_scenario
     from sim.studies.stats import mean_ci
 
-    name, *params = point.denoiser.split(":")
-    sets = fixed + list(point.overrides) + [f"denoiser.name={name}"] + [f"denoiser.params.{p}" for p in params]
+    name, params = parse_denoiser_spec(point.denoiser)
+    sets = fixed + list(point.overrides) + [f"denoiser.name={name}"] + spec_overrides(params)
     sets.append("output.recording=false")
     scn = load_scenario(scenario, sets)
     built = build(scn, scenario)

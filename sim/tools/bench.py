@@ -83,12 +83,13 @@ def measure_batch(
 ) -> dict:
     """Throughput of an ``n_runs``-seed batch (gimbal-steps per second) against a bare
     single ``mj_step`` loop of the same model, measured in the same call."""
+    from filters.spec import parse_denoiser_spec, spec_overrides
     from sim.core.runner import build, simulate
     from sim.core.scenario import load_scenario
-    from sim.studies.compare import _parse_denoiser
 
     base = [f"duration_s={duration_s}", "output.recording=false"]
-    name, psets = _parse_denoiser(denoiser)
+    name, params = parse_denoiser_spec(denoiser)
+    psets = spec_overrides(params)
     scn = load_scenario(scenario, base + _same_gains(scenario, base) + [f"denoiser.name={name}"] + psets)
     built = build(scn, scenario)
     seeds = [scn.seed + i for i in range(n_runs)]
@@ -139,10 +140,10 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
     import numpy as np
 
     from filters.base import LTIDenoiser
+    from filters.spec import parse_denoiser_spec, spec_overrides
     from sim.core import kernel
     from sim.core.runner import SENSOR_OFFSETS, _params, build
     from sim.core.scenario import load_scenario
-    from sim.studies.compare import _parse_denoiser
 
     def kernel_time(built, den, n):
         m = built.model
@@ -175,7 +176,8 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
     base_sets = ["output.recording=false"]
     pins = _same_gains(scenario, base_sets)
     for spec in denoisers:
-        name, psets = _parse_denoiser(spec)
+        name, params = parse_denoiser_spec(spec)
+        psets = spec_overrides(params)
         built = build(load_scenario(scenario, base_sets + pins + [f"denoiser.name={name}"] + psets), scenario)
         row = {"denoiser": spec}
         for n in (64, 1):

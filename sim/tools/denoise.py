@@ -51,7 +51,6 @@ from typing import Any
 
 import numpy as np
 import scipy.optimize
-import yaml
 from pydantic import ValidationError
 from scipy import signal
 
@@ -65,7 +64,8 @@ from filters.kalman_colored import (
     run_lti,
     simulate_model,
 )
-from filters.registry import REGISTRY
+from filters.registry import REGISTRY, denoiser_class
+from filters.spec import parse_denoiser_spec
 from filters.wavelet_causal import frequency_response
 from models.base.errors import ScenarioError
 from models.gyro import ARNoise, GyroConfig, gyro_error, resolve_gyro
@@ -124,18 +124,11 @@ def parse_denoisers(specs: list[str]) -> list[DenoiserSpec]:
     """``name[:key=value]...`` each; refuses unknown names and malformed parameters (``--denoisers``)."""
     out = []
     for spec in specs:
-        name, *kv = (s.strip() for s in spec.split(":"))
-        if name not in REGISTRY:
-            raise ScenarioError("--denoisers", "", f"unknown denoiser '{name}'; known: {', '.join(sorted(REGISTRY))}")
-        over = {}
-        for item in kv:
-            if "=" not in item:
-                raise ScenarioError("--denoisers", "", f"'{spec}': parameter '{item}' is not key=value")
-            k, v = item.split("=", 1)
-            try:
-                over[k.strip()] = yaml.safe_load(v)
-            except yaml.YAMLError:
-                raise ScenarioError("--denoisers", "", f"'{spec}': value of '{k.strip()}' is not YAML") from None
+        try:
+            name, over = parse_denoiser_spec(spec)
+            denoiser_class(name)  # unknown name, broken plug-in
+        except ValueError as exc:  # SpecError, DenoiserSpecError
+            raise ScenarioError("--denoisers", "", str(exc)) from None
         out.append(DenoiserSpec(name, over))
     if not out:
         raise ScenarioError("--denoisers", "", "no denoiser given")
