@@ -307,3 +307,14 @@ def test_split_and_overrides_round_trip() -> None:
     for item in spec_overrides(values):
         path, value = parse_set(item)
         assert path[:2] == ["denoiser", "params"] and value == values[path[2]] and type(value) is type(values[path[2]])
+
+
+def test_a_sweep_file_with_a_bad_spec_is_refused_when_it_loads(tmp_path) -> None:
+    from models.base.errors import ScenarioError
+    from sim.studies.sweep import load_sweep
+
+    f = tmp_path / "s.yaml"
+    f.write_text("scenario: x.yaml\ngrid: {duration_s: [1]}\ndenoisers: [none, 'lowpass:cutoff_hz']\n")
+    with pytest.raises(ScenarioError, match="parameter 'cutoff_hz' is not key=value") as exc:
+        load_sweep(f)
+    assert exc.value.key == "denoisers.1"
