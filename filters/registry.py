@@ -15,7 +15,8 @@ from typing import Any
 
 from pydantic import Field, ValidationError
 
-from filters.base import Denoiser, LTIDenoiser, instance_problems, protocol_problems
+from filters.base import Denoiser
+from filters.conformance import instance_problems, protocol_problems
 from filters.kalman_ar2 import KalmanAR2Denoiser
 from filters.kalman_colored import KalmanColoredDenoiser
 from filters.notch import NotchDenoiser
@@ -42,19 +43,12 @@ GROUP = "losim.denoisers"
 
 
 def plugin_problems(name: str, cls: type) -> list[str]:
-    """What keeps the plug-in class ``cls``, registered as ``name``, from being a denoiser.
-
-    The :class:`filters.base.Denoiser` protocol (:func:`filters.base.protocol_problems`),
-    ``cls.name`` equal to the entry-point name, and no motor-drive input for an LTI one (the
-    loop model's feedback path of such a filter is ``kalman-colored``'s own).
-    """
+    """What keeps the plug-in class ``cls``, registered as ``name``, from being a denoiser:
+    the :class:`filters.base.Denoiser` protocol (:func:`filters.conformance.protocol_problems`),
+    and ``cls.name`` equal to the entry-point name."""
     out = protocol_problems(cls)
     if not out and cls.name != name:
         out.append(f"its name attribute is '{cls.name}', not the entry-point name '{name}'")
-    if not out and issubclass(cls, LTIDenoiser) and cls.needs_input:
-        out.append(
-            "an LTIDenoiser with needs_input = True is not supported for plug-ins (the loop model has no path for it)"
-        )
     return out
 
 

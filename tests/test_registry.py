@@ -17,7 +17,8 @@ from typing import Any, ClassVar
 import numpy as np
 import pytest
 
-from filters.base import Denoiser, LTIDenoiser, _contract, instance_problems, protocol_problems
+from filters.base import Denoiser, LTIDenoiser
+from filters.conformance import _contract, instance_problems, protocol_problems
 from filters.kalman_ar2 import KalmanAR2Steady, KalmanAR2TimeVarying
 from filters.plugins import PluginError, Registry, UnknownNameError
 from filters.registry import GROUP, REGISTRY, DenoiserConfig, DenoiserSpecError, make_denoiser, plugin_problems
@@ -148,11 +149,6 @@ class Misnamed(_Good):
     name: ClassVar[str] = "other"
 
 
-class DriveLTI(_Good):
-    name: ClassVar[str] = "drive"
-    needs_input: ClassVar[bool] = True
-
-
 NOT_A_CLASS = 3
 
 
@@ -203,7 +199,6 @@ def test_a_plugin_is_found_lazily_and_listed() -> None:
             r"transfer_function\(self, axis=0\)",
         ),
         (_ep("broken", f"{HERE}:Misnamed"), r"its name attribute is 'other', not the entry-point name 'broken'"),
-        (_ep("drive", f"{HERE}:DriveLTI"), r"needs_input = True is not supported"),
         (
             _ep("lowpass", f"{HERE}:Mine"),
             r"^plug-in denoiser 'lowpass' \(entry point 'lowpass = tests.test_registry:Mine' .*\): its name clashes "
