@@ -56,7 +56,8 @@ import numpy as np
 from controllers.isolation import base_couplings
 from controllers.linear_loop import BaseCouplingData, LoopSystem, freq_resp_batch, loop_system
 from models import noise
-from models.disturbance import STANDARD_GRAVITY, DisturbanceConfig, rate_psd_at
+from models.disturbance import STANDARD_GRAVITY, DisturbanceConfig
+from models.disturbance_psd import rate_psd_at
 from models.gyro import ARNoise, GyroConfig, IEEENoise, resolve_gyro
 
 __all__ = [
@@ -426,8 +427,6 @@ def _inapplicable(cfg_denoiser_lti: bool, scn, loops: dict | None = None) -> lis
     why = []
     if not cfg_denoiser_lti:
         why.append(f"denoiser '{scn.denoiser.name}' is not LTI")
-    elif loops and any(getattr(lp, "denoiser_path", None) is not None for lp in loops.values()):
-        why.append(f"denoiser '{scn.denoiser.name}' also takes the motor drive (not in the extended loop model)")
     if scn.command.steps or scn.command.sines:
         why.append("a rate command is given (the prediction is for stabilisation, command 0)")
     if scn.disturbance.base_rate.profile_csv is not None:

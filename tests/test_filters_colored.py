@@ -1,4 +1,4 @@
-"""Tests of ``kalman-colored`` (filters/kalman_colored.py): the PBH refusals, consistency with
+"""Tests of ``kalman-colored`` (filters/kalman_colored*.py, lti_run.py): the PBH refusals, consistency with
 the Riccati solution on exactly-modelled data (and its failure on a wrong model), the LTI form
 against filterpy, the loop identity ``H_g F P + H_u z^-1 = P``, the runner hook, the MuJoCo loop."""
 
@@ -13,21 +13,14 @@ from filterpy.kalman import KalmanFilter
 from scipy.signal import lfilter as scipy_lfilter
 
 from controllers.blocks.standard import standard_loop
-from controllers.linear_loop import freq_resp
+from controllers.freq import freq_resp
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_from_ar
-from filters.kalman_colored import (
-    ColoredPlantParams,
-    KalmanColoredDenoiser,
-    KalmanColoredParams,
-    PlantContext,
-    build_model,
-    consistency_check,
-    detectability,
-    params_from_plant,
-    run_lti,
-    simulate_model,
-)
+from filters.kalman_colored import KalmanColoredDenoiser
+from filters.kalman_colored_checks import consistency_check, detectability, simulate_model
+from filters.kalman_colored_model import ColoredPlantParams, KalmanColoredParams, build_model
+from filters.kalman_colored_plant import PlantContext, params_from_plant
+from filters.lti_run import run_lti
 from filters.registry import DenoiserConfig, DenoiserSpecError, make_denoiser
 from models.gyro import GyroConfig, resolve_gyro
 
@@ -183,7 +176,7 @@ def test_a_wrong_model_fails_the_consistency_check() -> None:
 
 def test_the_colored_filter_beats_kalman_ar2_below_5_hz_on_the_modelled_plant() -> None:
     """docs/denoisers.md: rate-estimate error below 5 Hz, disturbance 1e-4 N·m/rtHz, no drive."""
-    from sim.tools.denoise import low_band
+    from sim.tools.denoise_signals import low_band
 
     fs = 250.0
     kc = KalmanColoredDenoiser(colored(), fs, 1)
@@ -293,7 +286,7 @@ def test_with_an_exact_model_the_loop_sees_the_plant_itself(lp) -> None:
 
 
 def test_minimal_ss_removes_cancelled_modes() -> None:
-    from filters.kalman_colored import minimal_ss
+    from filters.kalman_colored_plant import minimal_ss
 
     a = control.ss([[0.9]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
     b = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
@@ -382,7 +375,7 @@ def test_the_gauss_markov_stand_in_peaks_at_the_flicker_floor() -> None:
     """allantools (data_type='freq') on a simulated Gauss-Markov record: peak 0.664 B near 1.89 tau_c."""
     import allantools
 
-    from filters.kalman_colored import gauss_markov_for_bias_instability
+    from filters.kalman_colored_plant import gauss_markov_for_bias_instability
 
     b_dph, tau_c, fs = 40.0, 0.5, 100.0
     s = gauss_markov_for_bias_instability(b_dph, tau_c)

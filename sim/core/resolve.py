@@ -29,12 +29,13 @@ from controllers.blocks.registry import optional_blocks
 from controllers.linear_loop import AxisLoop, LoopReport
 from controllers.pi import DesignError, check_design, design_pi
 from filters.base import Denoiser
-from filters.kalman_colored import PlantContext
+from filters.kalman_colored_plant import PlantContext
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
 from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
-from models.gyro import GyroConfig, GyroSignal, gyro_signal, resolve_gyro
+from models.gyro import GyroConfig, resolve_gyro
+from models.gyro_signal import GyroSignal, gyro_signal
 from models.motor import resolve_motor
 from sim.core import kernel
 from sim.core.scenario import Scenario
