@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from filters.base import LTIDenoiser
+from filters.spec import parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
@@ -94,8 +95,8 @@ def denoiser_configs(denoisers: list[str]) -> dict[str, list[str]]:
     """The configurations of the ``--denoisers`` shorthand: one per spec, named by it."""
     out = {}
     for spec in denoisers:
-        name, psets = _parse_denoiser(spec)
-        out[spec] = [f"denoiser.name={name}", "denoiser.params={}"] + psets
+        name, params = parse_denoiser_spec(spec)
+        out[spec] = [f"denoiser.name={name}", "denoiser.params={}"] + spec_overrides(params)
     return out
 
 
@@ -126,12 +127,6 @@ class CompareResult:
     def values(self, den: str, axis: str, metric: str) -> np.ndarray:
         """Per-seed values of one metric (NaN for a diverged seed)."""
         return np.array([m["axes"][axis].get(metric, np.nan) for m in self.runs[den].metrics], float)
-
-
-def _parse_denoiser(spec: str) -> tuple[str, list[str]]:
-    """``name`` or ``name:key=value:key=value`` -> (name, --set overrides of its params)."""
-    name, *params = spec.split(":")
-    return name.strip(), [f"denoiser.params.{p}" for p in params if p]
 
 
 def _loop_figures(run: Resolved, seeds: list[int]) -> dict[str, dict]:
@@ -288,10 +283,12 @@ def summarise(cr: CompareResult) -> dict:
 
 
 def check_denoisers(denoisers: list[str], file: Path) -> None:
-    """Refuse an unknown denoiser name before any run (one line, with the known ones)."""
-    from filters.registry import known
+    """Refuse a malformed spec, an unknown denoiser name (one line, with the known ones) or a
+    broken plug-in before any run."""
+    from filters.registry import denoiser_class
 
     for spec in denoisers:
-        name, _ = _parse_denoiser(spec)
-        if name not in known():
-            raise ScenarioError(file, "--denoisers", f"unknown denoiser '{name}'; known: {', '.join(known())}")
+        try:
+            denoiser_class(parse_denoiser_spec(spec)[0])
+        except ValueError as exc:  # SpecError, DenoiserSpecError
+            raise ScenarioError(file, "--denoisers", str(exc)) from None

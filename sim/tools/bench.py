@@ -30,11 +30,12 @@ def _with_denoiser(scenario: Path, base: list[str], spec: str):
     gains designed for the scenario as it is pinned, so that a run with another denoiser
     times the same loop plus the filter (the filter's lag may make the closed-loop spec
     itself infeasible)."""
+    from filters.spec import parse_denoiser_spec, spec_overrides
     from sim.core.resolve import resolve, resolve_pinned
     from sim.core.scenario import load_scenario
-    from sim.studies.compare import _parse_denoiser
 
-    name, psets = _parse_denoiser(spec)
+    name, params = parse_denoiser_spec(spec)
+    psets = spec_overrides(params)
     ref = resolve(load_scenario(scenario, base), scenario)
     return resolve_pinned(load_scenario(scenario, base + [f"denoiser.name={name}"] + psets), scenario, ref)
 

@@ -19,14 +19,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydantic import ValidationError
 
 from filters.base import LTIDenoiser
 from filters.kalman_ar2 import kalman_ar2_params_from_ar
 from filters.kalman_colored_model import ColoredPlantParams
 from filters.lti_run import run_lti
-from filters.registry import REGISTRY
+from filters.registry import REGISTRY, denoiser_class
+from filters.spec import parse_denoiser_spec
 from models.base.errors import ScenarioError
 from models.gyro import ARNoise
 
@@ -62,18 +62,11 @@ def parse_denoisers(specs: list[str]) -> list[DenoiserSpec]:
     """``name[:key=value]...`` each; refuses unknown names and malformed parameters (``--denoisers``)."""
     out = []
     for spec in specs:
-        name, *kv = (s.strip() for s in spec.split(":"))
-        if name not in REGISTRY:
-            raise ScenarioError("--denoisers", "", f"unknown denoiser '{name}'; known: {', '.join(sorted(REGISTRY))}")
-        over = {}
-        for item in kv:
-            if "=" not in item:
-                raise ScenarioError("--denoisers", "", f"'{spec}': parameter '{item}' is not key=value")
-            k, v = item.split("=", 1)
-            try:
-                over[k.strip()] = yaml.safe_load(v)
-            except yaml.YAMLError:
-                raise ScenarioError("--denoisers", "", f"'{spec}': value of '{k.strip()}' is not YAML") from None
+        try:
+            name, over = parse_denoiser_spec(spec)
+            denoiser_class(name)  # unknown name, broken plug-in
+        except ValueError as exc:  # SpecError, DenoiserSpecError
+            raise ScenarioError("--denoisers", "", str(exc)) from None
         out.append(DenoiserSpec(name, over))
     if not out:
         raise ScenarioError("--denoisers", "", "no denoiser given")
