@@ -32,12 +32,12 @@ from __future__ import annotations
 import copyreg
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 import control
 import numpy as np
 
-__all__ = ["Block", "KernelFace", "OptionalBlock", "OPTIONAL_BLOCKS", "register_block", "gain_ss"]
+__all__ = ["Block", "KernelFace", "OptionalBlock", "OPTIONAL_BLOCK_MEMBERS", "gain_ss"]
 
 
 def _state_space(a, b, c, d, dt, inputs, outputs, states, name) -> control.StateSpace:
@@ -143,28 +143,34 @@ def gain_ss(k: float, dt: float, inp: str, out: str, name: str) -> control.State
     )
 
 
-@dataclass(frozen=True)
-class OptionalBlock:
-    """An optional block that a scenario switches on under ``blocks.<name>``.
+class OptionalBlock(Protocol):
+    """What an optional block class has (a scenario switches it on under ``blocks.<name>``).
 
-    ``Params`` validates its section; ``build(params, scenario) -> Block`` makes it;
-    ``after`` names the block it follows in the tick order (``command`` = on the rate
-    command, before the controller).
+    Registered in ``controllers.blocks.registry.BLOCKS`` (built-ins), or through the entry
+    point group ``losim.blocks`` (plug-ins: ``name = package.module:Class``), the same
+    :class:`filters.plugins.Registry` mechanism as the denoisers'.
+
+    Attributes
+    ----------
+    name
+        The key under ``blocks:``.
+    Params
+        A pydantic model that validates the section.
+    after
+        Where it sits in the tick order: ``command`` = on the rate command, before the PI.
+    description
+        One line for the docs.
     """
 
-    name: str
-    Params: type
-    build: Callable[..., Block]
-    after: str
-    description: str = ""
+    name: ClassVar[str]
+    Params: ClassVar[type]
+    after: ClassVar[str]
+    description: ClassVar[str]
+
+    @classmethod
+    def build(cls, params: Any, scenario: Any) -> Block:  # pragma: no cover - protocol
+        """The :class:`Block` for validated ``params`` in ``scenario``."""
 
 
-#: Optional blocks by name (built-in ones register at import; plug-ins through the entry
-#: point group ``losim.blocks``, as denoisers do through ``losim.denoisers``).
-OPTIONAL_BLOCKS: dict[str, OptionalBlock] = {}
-
-
-def register_block(entry: OptionalBlock) -> OptionalBlock:
-    """Add an optional block to :data:`OPTIONAL_BLOCKS`."""
-    OPTIONAL_BLOCKS[entry.name] = entry
-    return entry
+#: Members an optional block class must have (checked for plug-ins).
+OPTIONAL_BLOCK_MEMBERS = ("name", "Params", "after", "description", "build")

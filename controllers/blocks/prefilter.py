@@ -22,10 +22,10 @@ import numba as nb
 import numpy as np
 from pydantic import Field
 
-from controllers.blocks.base import Block, KernelFace, OptionalBlock, register_block
+from controllers.blocks.base import Block, KernelFace
 from models.base.schema import Pos, StrictModel
 
-__all__ = ["PrefilterParams", "prefilter_block", "step"]
+__all__ = ["Prefilter", "PrefilterParams", "prefilter_block", "step"]
 
 PARAMS = ("alpha",)
 STATES = ("rf",)
@@ -68,12 +68,15 @@ def prefilter_block(params: PrefilterParams, control_hz: float, n_axes: int = 2)
     )
 
 
-register_block(
-    OptionalBlock(
-        name="prefilter",
-        Params=PrefilterParams,
-        build=lambda params, scn: prefilter_block(PrefilterParams(**params), scn.control_hz),
-        after="command",
-        description="First-order low-pass on the rate command (cutoff_hz).",
-    )
-)
+class Prefilter:
+    """The optional block ``blocks.prefilter`` (registered in ``controllers.blocks.registry``)."""
+
+    name = "prefilter"
+    Params = PrefilterParams
+    after = "command"
+    description = "First-order low-pass on the rate command (cutoff_hz)."
+
+    @classmethod
+    def build(cls, params: PrefilterParams, scenario) -> Block:
+        """The block for ``scenario``'s control rate."""
+        return prefilter_block(params, scenario.control_hz)

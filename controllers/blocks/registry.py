@@ -1,36 +1,29 @@
-"""The optional loop blocks: the built-in modules, and plug-ins through entry points.
+"""The optional loop blocks: the built-ins, and plug-ins through the entry point group ``losim.blocks``.
 
-A built-in optional block is one module that calls
-:func:`controllers.blocks.base.register_block` at import; it is listed here once.  A
-third-party package adds its own through the entry point group ``losim.blocks`` (each
-entry point names such a module), the same mechanism as ``losim.denoisers``.
+The same mechanism as the denoisers (:class:`filters.plugins.Registry`): a built-in optional
+block is one module with its class (``controllers.blocks.base.OptionalBlock``), registered
+here with one line; a third-party package adds its own with an entry point
+``name = package.module:Class`` in the group ``losim.blocks``, without editing losim.  A
+broken plug-in is reported in one line naming its entry point.
 """
 
 from __future__ import annotations
 
-import importlib
-from importlib.metadata import entry_points
+from controllers.blocks.base import OPTIONAL_BLOCK_MEMBERS
+from controllers.blocks.prefilter import Prefilter
+from filters.plugins import Registry
 
-from controllers.blocks.base import OPTIONAL_BLOCKS, OptionalBlock
-
-__all__ = ["optional_blocks", "BUILTIN"]
-
-#: Modules of the built-in optional blocks.
-BUILTIN = ("controllers.blocks.prefilter",)
-
-_loaded = False
+__all__ = ["BLOCKS"]
 
 
-def optional_blocks() -> dict[str, OptionalBlock]:
-    """Every optional block by name (built-ins, then plug-ins of ``losim.blocks``)."""
-    global _loaded
-    if not _loaded:
-        for mod in BUILTIN:
-            importlib.import_module(mod)
-        for ep in entry_points(group="losim.blocks"):
-            try:
-                ep.load()
-            except Exception as exc:  # noqa: BLE001 - a broken plug-in must not break losim
-                raise ValueError(f"plug-in block entry point '{ep.name}' ({ep.value}) failed to load: {exc}") from None
-        _loaded = True
-    return OPTIONAL_BLOCKS
+def _problems(name: str, cls: type) -> list[str]:
+    missing = [m for m in OPTIONAL_BLOCK_MEMBERS if not hasattr(cls, m)]
+    out = [f"missing {', '.join(missing)}"] if missing else []
+    if not missing and cls.name != name:
+        out.append(f"its name is '{cls.name}', the entry point says '{name}'")
+    return out
+
+
+#: Optional blocks by name: the built-ins below, plus the plug-ins of ``losim.blocks``.
+BLOCKS = Registry("losim.blocks", "block", check=_problems)
+BLOCKS.register(Prefilter)

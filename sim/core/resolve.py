@@ -25,11 +25,12 @@ from controllers.blocks.base import Block
 from controllers.blocks.denoiser import denoiser_block
 from controllers.blocks.gyro_path import gyro_block
 from controllers.blocks.pi import pi_block, with_gains
-from controllers.blocks.registry import optional_blocks
+from controllers.blocks.registry import BLOCKS
 from controllers.linear_loop import AxisLoop, LoopReport
 from controllers.pi import DesignError, PIGains, check_design, design_pi
 from filters.base import Denoiser
 from filters.kalman_colored_plant import PlantContext
+from filters.plugins import PluginError, UnknownNameError
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
@@ -267,19 +268,15 @@ def resolve_pinned(scn: Scenario, file: str | Path | None, gains_from: Resolved)
 
 
 def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
-    """The optional blocks the scenario switches on (``blocks.<name>``), in registry order."""
+    """The optional blocks the scenario switches on (``blocks.<name>``), in the order given."""
     out = []
-    try:
-        registry = optional_blocks()
-    except ValueError as exc:
-        raise ScenarioError(file, "blocks", str(exc)) from None
     for name, params in (scn.blocks or {}).items():
-        entry = registry.get(name)
-        if entry is None:
-            known = ", ".join(sorted(registry)) or "none"
-            raise ScenarioError(file, f"blocks.{name}", f"unknown block; known: {known}")
         try:
-            out.append(entry.build(params, scn))
+            cls = BLOCKS[name]
+        except (UnknownNameError, PluginError) as exc:
+            raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
+        try:
+            out.append(cls.build(cls.Params(**(params or {})), scn))
         except ValidationError as exc:
             err = exc.errors()[0]
             loc = ".".join(str(x) for x in err["loc"])

@@ -65,5 +65,5 @@ def test_in_the_loop_model_and_refusals() -> None:
         resolve(load_scenario(path, ["blocks={prefilter: {cutoff_hz: -1}}"]), path)
     with pytest.raises(ScenarioError, match="below control_hz / 2"):
         resolve(load_scenario(path, ["blocks={prefilter: {cutoff_hz: 600}}"]), path)
-    with pytest.raises(ScenarioError, match="unknown block; known: prefilter"):
+    with pytest.raises(ScenarioError, match="unknown block .nope.; known: prefilter"):
         resolve(load_scenario(path, ["blocks={nope: {}}"]), path)
