@@ -91,16 +91,16 @@ def test_the_plugins_run_in_losim_compare(plugins: Path, tmp_path: Path) -> None
     r = _losim(args + ["--set", "duration_s=3", "--set", "output.recording=false", "--out", str(out)], plugins)
     assert r.returncode == 0, r.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert list(summary["denoisers"]) == specs and summary["reference"] == "none"
+    assert list(summary["configs"]) == specs and summary["reference"] == "none"
     rows = list(csv.DictReader(open(out / "compare.csv")))
-    assert {(r["denoiser"], r["seed"], r["axis"]) for r in rows} == {
+    assert {(r["config"], r["seed"], r["axis"]) for r in rows} == {
         (d, str(s), a) for d in specs for s in summary["seeds"] for a in ("azimuth", "elevation")
     }
     assert all(r["status"] == "ok" for r in rows)
-    jit = {d: [float(r["jitter_rms_urad"]) for r in rows if r["denoiser"] == d] for d in specs}
+    jit = {d: [float(r["jitter_rms_urad"]) for r in rows if r["config"] == d] for d in specs}
     assert all(math.isfinite(v) and v > 0 for vals in jit.values() for v in vals)
     assert jit["ema"] != jit["none"] and jit["ema:cutoff_hz=40"] != jit["ema"]  # in the loop, with its parameter
-    el = {d: summary["denoisers"][d]["axes"]["elevation"] for d in specs}
+    el = {d: summary["configs"][d]["axes"]["elevation"] for d in specs}
     # ema is an LTIDenoiser: in the linear model, its latency the EMA's a / (1 - a) samples
     assert el["ema"]["loop"]["source"] == "linear model"
     a = math.exp(-2 * math.pi * 100.0 / 1000.0)

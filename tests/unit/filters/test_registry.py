@@ -24,7 +24,7 @@ from filters.plugins import PluginError, Registry, UnknownNameError
 from filters.registry import GROUP, REGISTRY, DenoiserConfig, DenoiserSpecError, make_denoiser, plugin_problems
 from filters.simple import LowpassDenoiser, NoneParams
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides, split_denoiser_specs
-from tests.test_filters_misc import CASES, FS, make, registry_name
+from tests.unit.filters.test_filters_misc import CASES, FS, make, registry_name
 
 # ------------------------------------------------------------------------ the protocol
 
@@ -135,7 +135,7 @@ def test_an_instance_without_params_is_named() -> None:
 
 # ------------------------------------------------------------------------ the registry
 
-#: Module attributes the entry points below point at (this module, importable as tests.test_registry).
+#: Module attributes the entry points below point at (this module, importable as tests.unit.filters.test_registry).
 HERE = __name__
 
 
@@ -194,14 +194,15 @@ def test_a_plugin_is_found_lazily_and_listed() -> None:
         (_ep("broken", f"{HERE}:NOT_A_CLASS"), r"NOT_A_CLASS' .*: not a usable denoiser: is a int, not a class$"),
         (
             _ep("drifted", f"{HERE}:_Drifted"),
-            r"'drifted = tests.test_registry:_Drifted'.*: not a usable denoiser: "
+            r"'drifted = tests.unit.filters.test_registry:_Drifted'.*: not a usable denoiser: "
             r"missing class attribute Params; .*transfer_function\(self\) does not match the protocol's "
             r"transfer_function\(self, axis=0\)",
         ),
         (_ep("broken", f"{HERE}:Misnamed"), r"its name attribute is 'other', not the entry-point name 'broken'"),
         (
             _ep("lowpass", f"{HERE}:Mine"),
-            r"^plug-in denoiser 'lowpass' \(entry point 'lowpass = tests.test_registry:Mine' .*\): its name clashes "
+            r"^plug-in denoiser 'lowpass' \(entry point 'lowpass = tests.unit.filters.test_registry:Mine' .*\): "
+            r"its name clashes "
             r"with the built-in denoiser 'lowpass'; rename the entry point$",
         ),
     ],
