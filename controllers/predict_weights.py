@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.predict_spectra import dirichlet2
+from models.base.ticks import run_ticks, window_ticks
 
 __all__ = [
     "MetricSetup",
@@ -55,19 +56,20 @@ class MetricSetup:
 
     @property
     def m(self) -> int:
-        return max(2, int(round(self.window_s * self.control_hz)))
+        return max(2, window_ticks(self.window_s, self.control_hz))
 
     @property
     def n_e(self) -> int:
-        return max(1, int(round(self.exposure_s * self.control_hz)))
+        return max(1, window_ticks(self.exposure_s, self.control_hz))
 
     @property
     def t0(self) -> float:
-        return int(round(self.warmup_s * self.control_hz)) / self.control_hz
+        return window_ticks(self.warmup_s, self.control_hz) / self.control_hz
 
     @property
     def t1(self) -> float:
-        return int(round(self.duration_s * self.control_hz)) / self.control_hz
+        # the ticks the run has (the scenario's rule), not the nearest
+        return run_ticks(self.duration_s, self.control_hz) / self.control_hz
 
 
 # -------------------------------------------------------------------- metric weights

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from models.base.ticks import window_ticks
+
 __all__ = ["los_error_rad", "axis_metrics", "windowed_detrend"]
 
 
@@ -100,9 +102,9 @@ def axis_metrics(
 
     ``cmd`` is ``(n, 2)``.  Units of the outputs are in their names.
     """
-    k0 = int(round(warmup_s * control_hz))
-    m = max(2, int(round(window_s * control_hz)))
-    me = max(1, int(round(exposure_s * control_hz)))
+    k0 = window_ticks(warmup_s, control_hz)
+    m = max(2, window_ticks(window_s, control_hz))
+    me = max(1, window_ticks(exposure_s, control_hz))
     th = los_rad[k0:] * 1e6  # µrad
     res = windowed_detrend(th, m)
     jitter = np.sqrt(np.mean(res**2, axis=(0, 1)))

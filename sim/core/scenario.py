@@ -11,7 +11,6 @@ Units are in key names (docs/conventions.md §1); SI inside.
 from __future__ import annotations
 
 import copy
-import math
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -22,6 +21,7 @@ from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
 from models.base.errors import ScenarioError
 from models.base.schema import NonNeg, Pos, StrictModel
+from models.base.ticks import run_ticks
 from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
@@ -187,7 +187,7 @@ class Scenario(StrictModel):
     @property
     def n_ticks(self) -> int:
         """Control ticks in the run."""
-        return int(math.floor(self.duration_s * self.control_hz + 1e-9))
+        return run_ticks(self.duration_s, self.control_hz)
 
 
 def _merged_gyro(cfg: GyroConfig) -> GyroConfig:
