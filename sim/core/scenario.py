@@ -27,7 +27,15 @@ from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
 from models.motor import MotorConfig
 
-__all__ = ["Scenario", "KeyedValueError", "load_scenario", "apply_overrides", "parse_set"]
+__all__ = [
+    "Scenario",
+    "KeyedValueError",
+    "load_scenario",
+    "apply_overrides",
+    "apply_values",
+    "parse_set",
+    "scenario_variant",
+]
 
 Axis = Literal["azimuth", "elevation"]
 
@@ -229,9 +237,14 @@ def parse_set(item: str, file: str | Path | None = None) -> tuple[list[str], Any
 def apply_overrides(data: dict, sets: list[str], file: str | Path | None = None) -> dict:
     """Return a copy of ``data`` with every ``--set`` applied (dicts created as needed,
     list elements addressed by index)."""
+    return apply_values(data, [parse_set(item, file) for item in sets], file)
+
+
+def apply_values(data: dict, changes: list[tuple[list[str], Any]], file: str | Path | None = None) -> dict:
+    """Return a copy of ``data`` with each ``(key path, value)`` set (the values are Python
+    objects, not YAML text): what :func:`apply_overrides` does once the ``--set`` text is parsed."""
     out = copy.deepcopy(data)
-    for item in sets:
-        path, value = parse_set(item, file)
+    for path, value in changes:
         node: Any = out
         for i, part in enumerate(path):
             last = i == len(path) - 1
@@ -240,19 +253,29 @@ def apply_overrides(data: dict, sets: list[str], file: str | Path | None = None)
                     raise ScenarioError(file, ".".join(path[: i + 1]), f"no list element {part}")
                 idx = int(part)
                 if last:
-                    node[idx] = value
+                    node[idx] = copy.deepcopy(value)
                 else:
                     node = node[idx]
                 continue
             if not isinstance(node, dict):
                 raise ScenarioError(file, ".".join(path[:i]), "is not a mapping; cannot set a key in it")
             if last:
-                node[part] = value
+                node[part] = copy.deepcopy(value)
             else:
                 if node.get(part) is None:
                     node[part] = {}
                 node = node[part]
     return out
+
+
+def scenario_variant(scn: Scenario, changes: dict[str, Any], file: str | Path | None = None) -> Scenario:
+    """A variant of a validated scenario: dotted keys set to Python values, validated again.
+
+    The keys the scenario set explicitly stay set (so a gyro preset is merged as before:
+    only what the scenario or the change sets overrides it); no YAML text is written or read.
+    """
+    data = scn.model_dump(mode="json", exclude_unset=True)
+    return validate(apply_values(data, [(k.split("."), v) for k, v in changes.items()], file), file)
 
 
 def _loc(err: dict) -> str:

@@ -55,20 +55,20 @@ __all__ = [
 #: Overrides that leave the loop linear: gyro noise and quantisation off, Coulomb friction
 #: off, no base motion, no command (the viscous friction, cable, imbalance, gravity and the
 #: structural mode stay).
-QUIET = [
-    "gyro.noise=null",
-    "gyro.white_hold_s=null",
-    "gyro.bias_dps=[0,0]",
-    "gyro.quantization_dps=0",
-    "gyro.startup_calibration_s=0",
-    "gimbal.friction.azimuth.coulomb_nm=0",
-    "gimbal.friction.elevation.coulomb_nm=0",
-    "disturbance={}",
-    "command={}",
-    "metrics.warmup_s=0",
-    "metrics.window_s=0.5",
-    "output.recording=false",
-]
+QUIET: dict[str, object] = {
+    "gyro.noise": None,
+    "gyro.white_hold_s": None,
+    "gyro.bias_dps": [0, 0],
+    "gyro.quantization_dps": 0,
+    "gyro.startup_calibration_s": 0,
+    "gimbal.friction.azimuth.coulomb_nm": 0,
+    "gimbal.friction.elevation.coulomb_nm": 0,
+    "disturbance": {},
+    "command": {},
+    "metrics.warmup_s": 0,
+    "metrics.window_s": 0.5,
+    "output.recording": False,
+}
 #: The chosen frequencies of the isolation table, Hz (plus the scenario's base sines).
 ISOLATION_FREQS_HZ = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
 _BASE_INPUTS = ("b_roll", "b_pitch", "b_yaw")
@@ -77,28 +77,24 @@ _BASE_INPUTS = ("b_roll", "b_pitch", "b_yaw")
 # ------------------------------------------------------------------ identification
 
 
-def _pinned(path: Path, sets: list[str]) -> tuple[Resolved, list[str]]:
+def _pinned(path: Path, sets: list[str]) -> tuple[Resolved, dict[str, object]]:
     """What the quiet runs must not re-derive: the scenario resolved (its PI gains, pinned
     in each quiet variant with ``sim.core.resolve.pin_gains``) and the overrides that pin a
     denoiser's parameters taken from the gyro model (``from_gyro``, which needs the noise
     model the quiet runs switch off)."""
-    import json
-
     from sim.core.resolve import resolve
     from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
     built = resolve(scn, path)
-    pins = []
+    pins: dict[str, object] = {}
     if scn.denoiser.params.get("from_gyro"):
-        params = built.new_denoiser().params.model_dump(mode="json")
-        pins.append(f"denoiser.params={json.dumps(params)}")
+        pins["denoiser.params"] = built.new_denoiser().params.model_dump(mode="json")
     return built, pins
 
 
-def _sines_yaml(kind: str, pairs: list[tuple[str, float]], amp_dps: float) -> str:
-    items = ",".join(f"{{axis: {ax}, amplitude_dps: {amp_dps:g}, frequency_hz: {f!r}}}" for ax, f in pairs)
-    return f"{kind}=[{items}]"
+def _sines(pairs: list[tuple[str, float]], amp_dps: float) -> list[dict[str, object]]:
+    return [{"axis": ax, "amplitude_dps": amp_dps, "frequency_hz": f} for ax, f in pairs]
 
 
 @dataclass
@@ -124,15 +120,15 @@ def identify_loop(
     """
     from sim.core.resolve import resolve_pinned
     from sim.core.runner import simulate
-    from sim.core.scenario import load_scenario
+    from sim.core.scenario import scenario_variant
 
     ref, pins = _pinned(path, sets)
     fc = ref.scenario.control_hz
     f_all = sine_grid(0.5, 0.45 * fc, 2 * n_freq, 1.0 / record_s)
     sets_ax = {AXES[0]: f_all[0::2], AXES[1]: f_all[1::2]}
     pairs = [(ax, float(f)) for ax in AXES for f in sets_ax[ax]]
-    cmd = _sines_yaml("command.sines", pairs, amp_dps)
-    scn = load_scenario(path, sets + pins + QUIET + [cmd, f"duration_s={settle_s + record_s}"])
+    changes = {**pins, **QUIET, "command.sines": _sines(pairs, amp_dps), "duration_s": settle_s + record_s}
+    scn = scenario_variant(ref.scenario, changes, path)
     res = simulate(resolve_pinned(scn, path, ref), [scn.seed])
     k0 = int(round(settle_s * fc))
     t = np.arange(res.cmd.shape[0])[k0:] / fc
@@ -170,20 +166,21 @@ def measure_isolation(
     """
     from sim.core.resolve import resolve_pinned
     from sim.core.runner import simulate
-    from sim.core.scenario import load_scenario
+    from sim.core.scenario import scenario_variant
 
     ref, pins = _pinned(path, sets)
     fc = ref.scenario.control_hz
     if freqs is None:
         freqs = sine_grid(0.5, min(200.0, 0.4 * fc), 14, 1.0 / record_s)
     freqs = np.unique(np.round(np.asarray(freqs, float) * record_s) / record_s)
-    quiet = [q for q in QUIET if not (coulomb and "coulomb" in q)]
+    quiet = {k: v for k, v in QUIET.items() if not (coulomb and "coulomb" in k)}
     amp = math.radians(amp_dps)
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {axis: {} for axis in AXES}
     k0 = int(round(settle_s * fc))
     for b in inputs:
-        sines = _sines_yaml("disturbance.base_rate.sines", [(b[2:], float(f)) for f in freqs], amp_dps)
-        scn = load_scenario(path, sets + pins + quiet + [sines, f"duration_s={settle_s + record_s}"])
+        sines = _sines([(b[2:], float(f)) for f in freqs], amp_dps)
+        changes = {**pins, **quiet, "disturbance.base_rate.sines": sines, "duration_s": settle_s + record_s}
+        scn = scenario_variant(ref.scenario, changes, path)
         res = simulate(resolve_pinned(scn, path, ref), [scn.seed])
         t = np.arange(res.cmd.shape[0])[k0:] / fc
         for a, axis in enumerate(AXES):
