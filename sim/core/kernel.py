@@ -195,7 +195,10 @@ def _frame_expr(s: str, lay: Layout) -> str:
     }.get(s, f"sig[r, a, {lay.signal[s]}]")
 
 
-def _call(i: int, b: Block, lay: Layout, cur: dict[str, str], arr_names: list[str]) -> list[str]:
+def _call(i: int, b: Block, lay: Layout, cur: dict[str, str], arr_names: list[str], store: bool = True) -> list[str]:
+    """One block's call; ``store`` also writes its outputs to the signal buffer (needed when a
+    later loop over the axes, or the Python-stepped block, reads them; the last segment's
+    signals stay in locals)."""
     kf = b.kernel
     p0 = min((lay.param[f"{b.name}.{n}"] for n in kf.params), default=0)
     s0 = min((lay.state[f"{b.name}.{n}"] for n in kf.states), default=0)
@@ -206,7 +209,8 @@ def _call(i: int, b: Block, lay: Layout, cur: dict[str, str], arr_names: list[st
     lines = [f"{lhs} = _b{i}(P, S, r, a, {p0}, {s0}, {arrs}{ins})"]
     for o, v in zip(b.outputs, outs, strict=True):
         cur[o] = v
-        lines.append(f"sig[r, a, {lay.signal[o]}] = {v}")
+        if store:
+            lines.append(f"sig[r, a, {lay.signal[o]}] = {v}")
     return lines
 
 
@@ -229,7 +233,7 @@ def generate(lay: Layout) -> str:
     def axis_body(idx: list[int], cur: dict[str, str], indent: str, finish: bool) -> list[str]:
         out = []
         for i in idx:
-            out += [indent + ln for ln in _call(i, blocks[i], lay, cur, arr_of[i])]
+            out += [indent + ln for ln in _call(i, blocks[i], lay, cur, arr_of[i], store=not finish)]
         if finish:
             drive = cur.get("drive", f"sig[r, a, {lay.signal['drive']}]")
             out.append(f"{indent}ctrl[r, iv[IV_MOTOR + a]] = {drive}")
