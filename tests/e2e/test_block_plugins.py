@@ -87,6 +87,10 @@ def env(tmp_path_factory) -> dict[str, str]:
     return e
 
 
+def _losim(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess:
+    return subprocess.run([*LOSIM, *args], env=env, cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
 def _py(code: str, env: dict[str, str]) -> str:
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
@@ -112,23 +116,9 @@ def test_block_plugin_enters_the_linear_model_and_the_kernel(env, tmp_path) -> N
     assert "'cmdgain'" in out
     assert abs(float(out.split()[-1]) - 2.5) < 1e-9
     args = ["scenarios/quickstart.yaml", "--set", "duration_s=3", "--set", "output.recording=false"]
-    with_block = subprocess.run(
-        [*LOSIM, "run", *args, "--set", "blocks={cmdgain: {k: 2}}", "--out", str(tmp_path / "a")],
-        env=env,
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    with_block = _losim(["run", *args, "--set", "blocks={cmdgain: {k: 2}}", "--out", str(tmp_path / "a")], env)
     assert with_block.returncode == 0, with_block.stderr
-    plain = subprocess.run(
-        [*LOSIM, "run", *args, "--out", str(tmp_path / "b")],
-        env=env,
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    plain = _losim(["run", *args, "--out", str(tmp_path / "b")], env)
     assert plain.returncode == 0, plain.stderr
     ma = json.loads((tmp_path / "a" / "metrics.json").read_text())["axes"]
     mb = json.loads((tmp_path / "b" / "metrics.json").read_text())["axes"]
@@ -137,14 +127,7 @@ def test_block_plugin_enters_the_linear_model_and_the_kernel(env, tmp_path) -> N
 
 
 def test_broken_block_plugin_is_one_line(env) -> None:
-    out = subprocess.run(
-        [*LOSIM, "validate", "scenarios/quickstart.yaml", "--set", "blocks={nothere: {}}"],
-        env=env,
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    out = _losim(["validate", "scenarios/quickstart.yaml", "--set", "blocks={nothere: {}}"], env)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "blocks.nothere" in lines[0] and "brokenblocks.missing:Thing" in lines[0], out.stderr
