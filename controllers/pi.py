@@ -80,9 +80,10 @@ class DesignError(ValueError):
 def design_pi(loop: AxisLoop, spec: ClosedLoopSpec) -> tuple[float, float]:
     """Gains that put the loop's dominant closed-loop pair at ``spec`` (exact placement).
 
-    Solves ``(p-1) + (kp (p-1) + ki T p) G(p) = 0`` for real ``kp, ki`` at
-    ``p = exp(s T)``, with ``G`` the feedback path without the PI
-    (:meth:`controllers.linear_loop.AxisLoop.feedback_at`, evaluated in state space).
+    Solves ``(p-1) D(p) + kp (p-1) N(p) + ki T p N(p) = 0`` for real ``kp, ki`` at
+    ``p = exp(s T)``, with ``N/D`` the feedback path without the PI
+    (:meth:`controllers.linear_loop.AxisLoop.feedback_polys`; see
+    ``AxisLoop.feedback_path`` for why the polynomial form and its realisation are kept).
     """
     t = loop.t
     wn = 2 * math.pi * spec.natural_hz

@@ -30,7 +30,6 @@ finite (the run is then ended as diverged).
 from __future__ import annotations
 
 import copyreg
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
@@ -117,8 +116,9 @@ class Block:
         One discrete ``StateSpace`` per axis (inputs/outputs labelled with the signal
         names), or ``None`` for a block that has no linear model (a non-LTI denoiser).
     kernel
-        The compiled face, or ``None``: then ``python_step`` steps it (one sample for
-        every run and axis, arrays ``(n_runs, n_axes)``).
+        The compiled face, or ``None``: then the runner steps a fresh instance of the
+        block's object (``meta["denoiser"]``'s kind, via ``Resolved.new_denoiser``) from
+        Python, one sample for every run and axis, arrays ``(n_runs, n_axes)``.
     """
 
     name: str
@@ -126,7 +126,6 @@ class Block:
     outputs: tuple[str, ...]
     linear_faces: tuple[control.StateSpace, ...] | None
     kernel: KernelFace | None = None
-    python_step: Callable[..., np.ndarray] | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
     def linear(self, axis: int) -> control.StateSpace:

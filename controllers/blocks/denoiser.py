@@ -79,6 +79,5 @@ def denoiser_block(den, control_hz: float, n_axes: int = 2) -> Block:
         outputs=("yf",),
         linear_faces=tuple(ident for _ in range(n_axes)),
         kernel=None,
-        python_step=den.step,
         meta={"denoiser": den, "lti": False, "needs_input": bool(den.needs_input)},
     )
