@@ -36,6 +36,8 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from types import MappingProxyType
 
+from models.base.errors import excerpt
+
 __all__ = ["Registry", "PluginError", "UnknownNameError", "entry_point_text"]
 
 
@@ -187,7 +189,7 @@ class Registry(Mapping[str, type]):
 
     def unknown_message(self, name: str) -> str:
         """``"unknown <kind> 'name'; known: a, b, c"``."""
-        return f"unknown {self.kind} '{name}'; known: {', '.join(self.known())}"
+        return f"unknown {self.kind} {excerpt(name)}; known: {', '.join(self.known())}"
 
     def __contains__(self, name: object) -> bool:
         return isinstance(name, str) and (name in self._builtins or name in self.plugins())

@@ -1,8 +1,10 @@
 """The denoiser spec of the command line and of sweep files, parsed in this one place.
 
 A spec is ``name`` or ``name:key=value:key=value`` (``lowpass:cutoff_hz=80:order=4``): a
-registered denoiser name, then its parameters, each value read as YAML (``80`` a number,
-``true`` a bool, ``[1, 2]`` a list, ``db4`` a string, ``null`` none).  A value cannot hold
+registered denoiser name, then its parameters, each value read by the strict YAML rules of
+:mod:`models.base.yamlio` (``80`` a number, ``true`` a bool, ``[1, 2]`` a list, ``db4`` a
+string, ``null`` none; ``0x10`` or ``yes`` are strings, which the denoiser's parameters
+then refuse where a number or a boolean belongs).  A value cannot hold
 ``:`` (use ``--set denoiser.params.KEY=VALUE`` for one that does).  A list of specs is
 comma-separated, and a comma inside brackets belongs to a value
 (``none,wavelet-causal:thresholds_dps=[0.1,0.05]``).
@@ -16,7 +18,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import yaml
+from models.base.errors import ScenarioError, excerpt
+from models.base.yamlio import dump_value, load_yaml
 
 __all__ = ["SpecError", "parse_denoiser_spec", "split_denoiser_specs", "spec_overrides"]
 
@@ -26,7 +29,7 @@ class SpecError(ValueError):
 
 
 def parse_denoiser_spec(spec: str) -> tuple[str, dict[str, Any]]:
-    """``name[:key=value]...`` -> ``(name, {key: value})``, each value parsed as YAML.
+    """``name[:key=value]...`` -> ``(name, {key: value})``, each value read as strict YAML.
 
     Parameters
     ----------
@@ -47,27 +50,28 @@ def parse_denoiser_spec(spec: str) -> tuple[str, dict[str, Any]]:
         No name, a part that is not ``key=value``, an empty key or value, a key given
         twice, or a value that is not YAML.
     """
+    quoted = excerpt(str(spec))
     name, *parts = (p.strip() for p in str(spec).split(":"))
     if not name:
-        raise SpecError(f"'{spec}': no denoiser name (a spec is name or name:key=value:key=value)")
+        raise SpecError(f"{quoted}: no denoiser name (a spec is name or name:key=value:key=value)")
     params: dict[str, Any] = {}
     for item in parts:
         if not item:
             continue
         if "=" not in item:
-            raise SpecError(f"'{spec}': parameter '{item}' is not key=value")
+            raise SpecError(f"{quoted}: parameter {excerpt(item)} is not key=value")
         key, raw = (s.strip() for s in item.split("=", 1))
         if not key:
-            raise SpecError(f"'{spec}': parameter '{item}' has no key")
+            raise SpecError(f"{quoted}: parameter {excerpt(item)} has no key")
         if not raw:
-            raise SpecError(f"'{spec}': parameter '{key}' has no value (write {key}=null for none)")
+            hint = f"write {excerpt(key)[1:-1]}=null for none"
+            raise SpecError(f"{quoted}: parameter {excerpt(key)} has no value ({hint})")
         if key in params:
-            raise SpecError(f"'{spec}': parameter '{key}' is given twice")
+            raise SpecError(f"{quoted}: parameter {excerpt(key)} is given twice")
         try:
-            params[key] = yaml.safe_load(raw)
-        except yaml.YAMLError as exc:
-            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-            raise SpecError(f"'{spec}': value of '{key}' is not valid YAML ({problem})") from None
+            params[key] = load_yaml(raw)
+        except ScenarioError as exc:
+            raise SpecError(f"{quoted}: value of {excerpt(key)}: {exc.message}") from None
     return name, params
 
 
@@ -87,22 +91,16 @@ def split_denoiser_specs(text: str) -> list[str]:
         elif ch in "]}":
             depth -= 1
             if depth < 0:
-                raise SpecError(f"'{text}': '{ch}' without its opening bracket")
+                raise SpecError(f"{excerpt(text)}: '{ch}' without its opening bracket")
         if ch == "," and depth == 0:
             out.append("".join(cur))
             cur = []
         else:
             cur.append(ch)
     if depth:
-        raise SpecError(f"'{text}': unclosed bracket")
+        raise SpecError(f"{excerpt(text)}: unclosed bracket")
     out.append("".join(cur))
     return [s.strip() for s in out if s.strip()]
-
-
-def _yaml_text(value: Any) -> str:
-    """``value`` as one line of YAML that ``yaml.safe_load`` reads back as ``value``."""
-    text = yaml.safe_dump(value, default_flow_style=True, width=2**31 - 1, allow_unicode=True)
-    return text.removesuffix("\n...\n").strip()
 
 
 def spec_overrides(params: dict[str, Any], prefix: str = "denoiser.params") -> list[str]:
@@ -111,4 +109,4 @@ def spec_overrides(params: dict[str, Any], prefix: str = "denoiser.params") -> l
     Each key is set on its own, so the scenario's other denoiser parameters stay unless the
     caller resets them (``denoiser.params={}``).
     """
-    return [f"{prefix}.{k}={_yaml_text(v)}" for k, v in params.items()]
+    return [f"{prefix}.{k}={dump_value(v)}" for k, v in params.items()]

@@ -21,12 +21,12 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from models import noise
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, excerpt
 from models.base.schema import NonNeg, Pos, StrictModel
+from models.base.yamlio import read_yaml
 
 __all__ = [
     "AXES",
@@ -259,8 +259,8 @@ def resolve_gyro(cfg: GyroConfig, file: str | Path | None = None) -> GyroConfig:
     path = PRESET_DIR / f"{name}.yaml"
     if not re.fullmatch(r"[A-Za-z0-9_\-]+", name) or not path.is_file():
         known = ", ".join(list_presets())
-        raise ScenarioError(file, "gyro.preset", f"unknown preset '{name}'; known: {known}")
-    data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        raise ScenarioError(file, "gyro.preset", f"unknown preset {excerpt(name)}; known: {known}")
+    data = read_yaml(path) or {}
     if not isinstance(data, dict) or "preset" in data:
         raise ScenarioError(path, "", "a gyro preset is a mapping of GyroConfig keys, no 'preset'")
     try:

@@ -20,11 +20,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import Field, ValidationError
 
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, excerpt
 from models.base.schema import NonNeg, Pos, StrictModel
+from models.base.yamlio import read_yaml
 
 __all__ = ["MotorConfig", "REQUIRED_FIELDS", "resolve_motor", "list_motor_presets"]
 
@@ -81,13 +81,10 @@ def _load_preset(name: str, key: str, file: str | Path | None) -> dict[str, Any]
         raise ScenarioError(
             file,
             f"{key}.preset",
-            f"unknown motor preset {name!r}; known presets: {', '.join(known) or '(none)'}",
+            f"unknown motor preset {excerpt(name)}; known presets: {', '.join(known) or '(none)'}",
         )
     path = _PRESET_DIR / f"{name}.yaml"
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ScenarioError(path, "", f"cannot read the motor preset: {exc}") from exc
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ScenarioError(path, "", "a motor preset must be a mapping of MotorConfig keys")
     if "preset" in data:

@@ -2,11 +2,48 @@
 
 from __future__ import annotations
 
+import reprlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-__all__ = ["ScenarioError", "DivergenceError", "check_finite"]
+__all__ = ["ScenarioError", "DivergenceError", "check_finite", "excerpt", "EXCERPT_CHARS"]
+
+#: At most this many characters of an input value are quoted in a message.
+EXCERPT_CHARS = 80
+#: A message (and a key) longer than this is cut: one line stays one short line.
+MESSAGE_CHARS = 600
+KEY_CHARS = 160
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 6, 6, 4
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = EXCERPT_CHARS, EXCERPT_CHARS, EXCERPT_CHARS
+
+
+def _cut(text: str, limit: int) -> str:
+    text = " ".join(text.split()) if "\n" in text or "\r" in text else text
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def excerpt(value: Any, limit: int = EXCERPT_CHARS) -> str:
+    """A short, one-line quotation of an input value for an error message.
+
+    A string is quoted as written (cut to ``limit`` characters, line breaks and runs of blanks
+    shown as one space); anything else as a ``repr`` that never expands more than a few
+    levels or elements (:mod:`reprlib`), so a huge or deeply nested input costs nothing to
+    quote.
+    """
+    if isinstance(value, str):
+        quoted = repr(value[:limit])
+        if len(quoted) > limit + 2:  # escapes (\\x00 is four characters): quote fewer
+            quoted = repr(value[: limit // 4])
+        cut = len(quoted) < len(repr(value))
+        return quoted[:-1] + "..." + quoted[-1] if cut else quoted
+    try:
+        return _cut(_REPR.repr(value), limit)
+    except Exception:  # noqa: BLE001 - a broken __repr__ must not hide the real error
+        return f"<{type(value).__name__}>"
 
 
 class ScenarioError(Exception):
@@ -25,8 +62,9 @@ class ScenarioError(Exception):
 
     def __init__(self, file: str | Path | None, key: str, message: str) -> None:
         self.file = str(file) if file is not None else "<scenario>"
-        self.key = key
-        self.message = message
+        # bounded whatever the input: a key or a message quoting a 10 MB value stays one short line
+        self.key = _cut(str(key), KEY_CHARS)
+        self.message = _cut(str(message), MESSAGE_CHARS)
         super().__init__(self.one_line())
 
     def __reduce__(self):

@@ -2,21 +2,55 @@
 
 Every section of a scenario (``gimbal``, ``motor``, ``gyro``, ...) is a subclass of
 :class:`StrictModel`: unknown keys are refused, values are validated on assignment, and
-non-finite floats are refused everywhere (``allow_inf_nan=False``).  Each field carries a
+non-finite floats are refused everywhere (``allow_inf_nan=False``).  Types are strict
+(pydantic's strict mode): a number is an ``int`` or a ``float`` (an ``int`` is accepted where
+a float belongs; a ``bool`` or a string such as ``"12"`` never is), a boolean is ``True`` or
+``False`` (never ``"yes"`` nor ``1``), a string is a ``str``.  The one conversion kept: a
+list is accepted where a tuple belongs (YAML has no tuples).  Each field carries a
 ``description``; ``docs/scenario-reference.md`` is generated from them.
 """
 
 from __future__ import annotations
 
-from typing import Annotated
+import functools
+import types
+from typing import Annotated, Any, Union, get_args, get_origin
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = ["StrictModel", "NonNeg", "Pos", "Frac"]
 
 
+def _tuples(value: Any, ann: Any) -> Any:
+    """``value`` with every list that ``ann`` declares a tuple made a tuple (recursively
+    through lists, dicts, unions and ``Annotated``); everything else unchanged."""
+    origin = get_origin(ann)
+    if origin is Annotated:
+        return _tuples(value, get_args(ann)[0])
+    if origin in (Union, types.UnionType):
+        for arm in get_args(ann):
+            out = _tuples(value, arm)
+            if out is not value:
+                return out
+        return value
+    args = get_args(ann)
+    if origin is tuple and isinstance(value, (list, tuple)):
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_tuples(v, args[0]) for v in value)
+        if args and len(args) == len(value):
+            return tuple(_tuples(v, a) for v, a in zip(value, args, strict=True))
+        return tuple(value)
+    if origin is list and args and isinstance(value, list):
+        out = [_tuples(v, args[0]) for v in value]
+        return out if any(o is not v for o, v in zip(out, value, strict=True)) else value
+    if origin is dict and len(args) == 2 and isinstance(value, dict):
+        out = {k: _tuples(v, args[1]) for k, v in value.items()}
+        return out if any(out[k] is not v for k, v in value.items()) else value
+    return value
+
+
 class StrictModel(BaseModel):
-    """Base model of every scenario section: extra keys forbidden, floats must be finite."""
+    """Base model of every scenario section: extra keys forbidden, floats finite, types strict."""
 
     model_config = ConfigDict(
         extra="forbid",
@@ -24,7 +58,29 @@ class StrictModel(BaseModel):
         validate_assignment=True,
         frozen=False,
         use_attribute_docstrings=False,
+        strict=True,
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _lists_as_tuples(cls, data: Any) -> Any:
+        """A list where a field declares a tuple (strict mode takes only real tuples)."""
+        if not isinstance(data, dict):
+            return data
+        fields = _tuple_fields(cls)
+        if not fields or not any(k in data for k in fields):
+            return data
+        return {k: _tuples(v, fields[k]) if k in fields else v for k, v in data.items()}
+
+
+@functools.cache
+def _tuple_fields(cls: type[BaseModel]) -> dict[str, Any]:
+    """The fields of ``cls`` whose annotation holds a tuple, with their annotations."""
+    return {name: f.annotation for name, f in cls.model_fields.items() if _has_tuple(f.annotation)}
+
+
+def _has_tuple(ann: Any) -> bool:
+    return get_origin(ann) is tuple or any(_has_tuple(a) for a in get_args(ann) if a is not Ellipsis)
 
 
 #: A finite float >= 0.

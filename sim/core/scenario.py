@@ -1,10 +1,14 @@
-"""The scenario: schema (pydantic), safe YAML loading, ``--set`` overrides, validation.
+"""The scenario: schema (pydantic), strict YAML loading, ``--set`` overrides, validation.
 
-A scenario file is YAML read with ``yaml.safe_load`` (a tag that would build a Python
-object is refused), overridden by ``--set a.b.c=value`` pairs (the value is parsed as YAML,
-so ``--set gyro.bias_dps=[0.1,0]`` works), then validated by :class:`Scenario`: unknown
-keys, wrong types, negative or non-finite values, rates that are not integer multiples are
-refused with a :class:`models.base.errors.ScenarioError` naming the file and the dotted key.
+A scenario file is read with the strict YAML reader :func:`models.base.yamlio.read_yaml`
+(plain data only: at most 1 MB and 100,000 values with aliases expanded, numbers only in
+decimal notation, booleans only ``true``/``false``, every other plain scalar a string, no
+duplicate keys, no tags), overridden by ``--set a.b.c=value`` pairs (the value read by the
+same rules, so ``--set gyro.bias_dps=[0.1,0]`` works and ``--set duration_s=0x10`` sets a
+string), then validated by :class:`Scenario`, whose numbers and booleans are strict (a
+string is never a number, a boolean never a number): unknown keys, wrong types, negative
+or non-finite values, rates that are not integer multiples are refused with a
+:class:`models.base.errors.ScenarioError` naming the file and the dotted key.
 Units are in key names (docs/conventions.md §1); SI inside.
 """
 
@@ -14,14 +18,14 @@ import copy
 from pathlib import Path
 from typing import Any, Literal, get_args
 
-import yaml
 from pydantic import Field, ValidationError, model_validator
 
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, excerpt
 from models.base.schema import NonNeg, Pos, StrictModel
 from models.base.ticks import run_ticks
+from models.base.yamlio import load_yaml, read_yaml
 from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
@@ -216,7 +220,8 @@ def _from_preset(cfg: GyroConfig, key: str) -> str:
 
 # ----------------------------------------------------------------------------- loading
 def parse_set(item: str, file: str | Path | None = None) -> tuple[list[str], Any]:
-    """Split ``a.b.c=value`` into the key path and the YAML-parsed value.
+    """Split ``a.b.c=value`` into the key path and the value, read by the strict YAML rules
+    (:mod:`models.base.yamlio`; an empty value is the empty string).
 
     ``file`` (the scenario being overridden) is only used to name it in the error.
     """
@@ -227,10 +232,9 @@ def parse_set(item: str, file: str | Path | None = None) -> tuple[list[str], Any
     if not key or any(not p for p in key.split(".")):
         raise ScenarioError(file, key, "empty key in --set (KEY=VALUE, KEY dotted like gyro.noise.model)")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ScenarioError(file, key, f"--set value is not valid YAML: {problem}") from None
+        value = load_yaml(raw, file, key) if raw.strip() else ""
+    except ScenarioError as exc:
+        raise ScenarioError(file, exc.key, f"--set value: {exc.message}") from None
     return key.split("."), value
 
 
@@ -290,6 +294,14 @@ def _loc(err: dict) -> str:
     return ".".join(parts)
 
 
+#: Why a string is not read as a number or a boolean (models/base/yamlio.py).
+_NOT_A_STRING = {
+    "float_type": "numbers are decimal (12, -3, 1.5, .5, 1e-3), finite, and not quoted",
+    "int_type": "integers are decimal (12, -3), and not quoted",
+    "bool_type": "booleans are true or false (lower case), not quoted",
+}
+
+
 def validate(data: Any, file: str | Path | None) -> Scenario:
     """Validate a mapping as a :class:`Scenario`, turning the first error into a
     :class:`ScenarioError` with the key and what is allowed."""
@@ -320,8 +332,9 @@ def validate(data: Any, file: str | Path | None) -> Scenario:
                 msg += f"; allowed here: {', '.join(allowed)}"
         elif "input" in err and err["type"] != "missing" and not isinstance(err["input"], dict):
             # a whole section's dict (model-level checks) would flood the one line
-            got = repr(err["input"])
-            msg += f" (got {got if len(got) <= 80 else got[:77] + '...'})"
+            msg += f" (got {excerpt(err['input'])})"
+            if isinstance(err["input"], str) and err["type"] in _NOT_A_STRING:
+                msg += "; " + _NOT_A_STRING[err["type"]]
         raise ScenarioError(file, key, msg) from None
 
 
@@ -371,18 +384,7 @@ def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(path, "", "no such scenario file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(path, "", f"cannot read: {exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.constructor.ConstructorError as exc:
-        raise ScenarioError(path, "", f"YAML tag not allowed (only plain data is accepted): {exc.problem}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ScenarioError(path, "", f"malformed YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    data = read_yaml(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -409,6 +411,7 @@ def _complete_partial_noise(data: dict) -> None:
     f = PRESET_DIR / f"{name}.yaml" if isinstance(name, str) and name.isidentifier() else None
     if f is None or not f.is_file():
         return
-    pre = (yaml.safe_load(f.read_text()) or {}).get("noise")
+    pre = read_yaml(f)
+    pre = pre.get("noise") if isinstance(pre, dict) else None
     if isinstance(pre, dict):
         g["noise"] = {**pre, **g["noise"]}

@@ -25,7 +25,8 @@ import numpy as np
 
 from filters.base import LTIDenoiser
 from filters.spec import parse_denoiser_spec, spec_overrides
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, excerpt
+from models.base.yamlio import read_yaml
 from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
@@ -59,29 +60,20 @@ def load_configs(file: Path) -> dict[str, list[str]]:
     """Read a configs file: a mapping of configuration name to a list of ``KEY=VALUE``
     overrides (``--set`` values; none: an empty list or nothing).  The first is the
     reference.  Raises :class:`ScenarioError` naming ``file`` and the configuration."""
-    import yaml
-
     file = Path(file)
     if not file.is_file():
         raise ScenarioError(file, "", "no such configs file")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ScenarioError(file, "", f"malformed YAML{where}: {getattr(exc, 'problem', exc)}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(file, "", f"cannot read: {exc}") from None
+    data = read_yaml(file)
     if not isinstance(data, dict) or not data:
         raise ScenarioError(file, "", "a configs file maps each configuration name to a list of KEY=VALUE overrides")
     out: dict[str, list[str]] = {}
     for name, sets in data.items():
         if not isinstance(name, str) or not name.strip():
-            raise ScenarioError(file, str(name), "a configuration name must be a non-empty string")
+            raise ScenarioError(file, excerpt(name), "a configuration name must be a non-empty string")
         if sets is None:
             sets = []
         if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):
-            raise ScenarioError(file, name, f"a list of KEY=VALUE overrides expected (got {sets!r})")
+            raise ScenarioError(file, name, f"a list of KEY=VALUE overrides expected (got {excerpt(sets)})")
         for item in sets:
             try:
                 parse_set(item, file)

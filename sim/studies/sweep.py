@@ -36,12 +36,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydantic import Field, ValidationError
 
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
+from models.base.yamlio import read_yaml
 from sim.core.trace import AXES
 
 __all__ = ["SweepConfig", "load_sweep", "points", "run_point", "run_sweep", "read_store"]
@@ -75,10 +75,7 @@ def load_sweep(path: Path) -> SweepConfig:
     """Read and validate a sweep file (ScenarioError with the key on bad input)."""
     if not path.is_file():
         raise ScenarioError(path, "", "no such sweep file")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError(path, "", f"malformed YAML: {exc}") from None
+    data = read_yaml(path)
     try:
         cfg = SweepConfig.model_validate(data)
     except ValidationError as exc:
@@ -109,7 +106,8 @@ class Point:
 
 
 def _fmt(v: Any) -> str:
-    return json.dumps(v) if isinstance(v, (list, dict)) else str(v)
+    # the --set text that reads back as v (strict YAML: True is written true, None null)
+    return json.dumps(v) if isinstance(v, (list, dict, bool)) or v is None else str(v)
 
 
 def points(cfg: SweepConfig) -> list[Point]:

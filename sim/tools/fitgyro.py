@@ -31,9 +31,9 @@ import re
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from models.base.errors import ScenarioError
+from models.base.yamlio import dump_yaml
 from models.characterisation import allan_deviation, allan_fit
 from models.characterisation.allan_fit import AllanFit
 from models.gyro import GyroConfig
@@ -239,7 +239,7 @@ def _plots(fit: GyroFit, out: Path, name: str) -> list[Path]:
 
 def _yaml_text(preset: dict, header: list[str]) -> str:
     lines = [f"# {h}" for h in header]
-    return "\n".join(lines) + "\n" + yaml.safe_dump(preset, sort_keys=False, width=100)
+    return "\n".join(lines) + "\n" + dump_yaml(preset)
 
 
 def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = None) -> list[Path]:

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from models.base.errors import ScenarioError
+from models.base.yamlio import read_yaml
 from models.characterisation import allan_deviation, allan_fit
 from models.gyro import GyroConfig, list_presets, resolve_gyro
 from models.gyro_signal import gyro_error
@@ -124,8 +124,8 @@ def test_outputs_written_and_presets_load(fitted: tuple[Path, dict]) -> None:
     assert {f"{stem}.yaml", f"{stem}_ar.yaml", f"{stem}_fit.json", f"{stem}_psd.png", f"{stem}_allan.png"} <= names
     for png in ("psd", "allan"):
         assert (out / f"{stem}_{png}.png").read_bytes()[:4] == b"\x89PNG"
-    ieee = GyroConfig.model_validate(yaml.safe_load((out / f"{stem}.yaml").read_text()))
-    ar = GyroConfig.model_validate(yaml.safe_load((out / f"{stem}_ar.yaml").read_text()))
+    ieee = GyroConfig.model_validate(read_yaml(out / f"{stem}.yaml"))
+    ar = GyroConfig.model_validate(read_yaml(out / f"{stem}_ar.yaml"))
     assert ieee.noise.model == "ieee" and ar.noise.model == "ar"
     assert ieee.noise.noise_density_dps_rthz == pytest.approx(0.02, rel=0.05)
     assert ieee.output_hz == FS and ieee.white_hold_s == pytest.approx(1 / FS)

@@ -266,6 +266,12 @@ def test_builtin_error_messages_are_unchanged() -> None:
         ),
         ("x:noise_std_dps=null:", "x", {"noise_std_dps": None}),
         ("x:a=1.0e-05:b='1e-5'", "x", {"a": 1e-05, "b": "1e-5"}),
+        # strict YAML: only decimal numbers and true/false; the rest stays a string
+        (
+            "x:a=0x10:b=yes:c=0o17:d=True:e=1_000:f=1e-3",
+            "x",
+            {"a": "0x10", "b": "yes", "c": "0o17", "d": "True", "e": "1_000", "f": 1e-3},
+        ),
     ],
 )
 def test_parse_denoiser_spec(spec: str, name: str, params: dict) -> None:
@@ -281,7 +287,7 @@ def test_parse_denoiser_spec(spec: str, name: str, params: dict) -> None:
         ("lowpass:=3", "has no key"),
         ("lowpass:cutoff_hz=", r"parameter 'cutoff_hz' has no value \(write cutoff_hz=null for none\)"),
         ("lowpass:order=2:order=3", "given twice"),
-        ("lowpass:order=[1", r"^'lowpass:order=\[1': value of 'order' is not valid YAML"),
+        ("lowpass:order=[1", r"^'lowpass:order=\[1': value of 'order': malformed YAML at the end"),
     ],
 )
 def test_a_bad_spec_says_what_is_wrong(spec: str, match: str) -> None:

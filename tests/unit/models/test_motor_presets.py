@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 
 import pytest
-import yaml
 from pydantic import ValidationError
 
 import models.motor as motor
 from models.base.errors import ScenarioError
+from models.base.yamlio import load_yaml, read_yaml
 from models.motor import REQUIRED_FIELDS, MotorConfig, list_motor_presets, resolve_motor
 
 KEY = "gimbal.azimuth.motor"
@@ -23,7 +23,7 @@ def test_presets_are_shipped():
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_every_preset_loads_and_resolves(name):
-    raw = yaml.safe_load((motor._PRESET_DIR / f"{name}.yaml").read_text(encoding="utf-8"))
+    raw = read_yaml(motor._PRESET_DIR / f"{name}.yaml")
     assert set(raw) <= set(MotorConfig.model_fields) - {"preset"}
     m = resolve_motor(MotorConfig(preset=name), KEY, "s.yaml")
     assert m.preset == name
@@ -68,7 +68,7 @@ def test_explicit_keys_override_the_preset():
 
 
 def test_override_from_parsed_yaml_uses_fields_set():
-    data = yaml.safe_load(f"preset: {PRESETS[0]}\npeak_current_a: 5.0\n")
+    data = load_yaml(f"preset: {PRESETS[0]}\npeak_current_a: 5.0\n")
     m = resolve_motor(MotorConfig.model_validate(data), KEY)
     assert m.peak_current_a == 5.0
 
