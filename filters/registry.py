@@ -24,7 +24,7 @@ from filters.plugins import PluginError, Registry
 from filters.simple import LowpassDenoiser, NoneDenoiser
 from filters.wavelet import WaveletDenoiser
 from filters.wavelet_causal import CausalWaveletDenoiser
-from models.base.schema import StrictModel
+from models.base.schema import StrictModel, error_message
 
 __all__ = [
     "DenoiserConfig",
@@ -145,7 +145,7 @@ def make_denoiser(
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(x) for x in err["loc"])
-        raise DenoiserSpecError(f"denoiser.params.{loc}", err["msg"]) from None
+        raise DenoiserSpecError(f"denoiser.params.{loc}", error_message(err)) from None
     try:
         den = cls(params, sample_hz, n_axes)
     except ValueError as exc:

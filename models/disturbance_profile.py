@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from models.base.errors import ScenarioError
+from models.base.yamlio import is_file
 from models.disturbance import RateProfile
 
 __all__ = ["profile_rates"]
@@ -36,7 +37,7 @@ def _read_profile(
     path = Path(prof.file)
     if not path.is_absolute():
         path = Path(scenario_dir) / path
-    if not path.is_file():
+    if not is_file(path):
         raise ScenarioError(
             scenario_file if scenario_file is not None else path,
             f"{key}.file",

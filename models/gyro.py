@@ -25,7 +25,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from models import noise
 from models.base.errors import ScenarioError, excerpt
-from models.base.schema import NonNeg, Pos, StrictModel
+from models.base.schema import NonNeg, Pos, StrictModel, error_message
 from models.base.yamlio import read_yaml
 
 __all__ = [
@@ -225,7 +225,7 @@ def list_presets() -> list[str]:
 def _scenario_error(file: str | Path | None, exc: ValidationError) -> ScenarioError:
     err = exc.errors()[0]
     loc = ".".join(str(x) for x in err["loc"])
-    return ScenarioError(file, f"gyro.{loc}" if loc else "gyro", err["msg"])
+    return ScenarioError(file, f"gyro.{loc}" if loc else "gyro", error_message(err))
 
 
 def resolve_gyro(cfg: GyroConfig, file: str | Path | None = None) -> GyroConfig:
@@ -257,7 +257,7 @@ def resolve_gyro(cfg: GyroConfig, file: str | Path | None = None) -> GyroConfig:
     if name is None:
         return cfg
     path = PRESET_DIR / f"{name}.yaml"
-    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name) or not path.is_file():
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name) or name not in list_presets():
         known = ", ".join(list_presets())
         raise ScenarioError(file, "gyro.preset", f"unknown preset {excerpt(name)}; known: {known}")
     data = read_yaml(path) or {}

@@ -23,7 +23,7 @@ from typing import Any
 from pydantic import Field, ValidationError
 
 from models.base.errors import ScenarioError, excerpt
-from models.base.schema import NonNeg, Pos, StrictModel
+from models.base.schema import NonNeg, Pos, StrictModel, error_message
 from models.base.yamlio import read_yaml
 
 __all__ = ["MotorConfig", "REQUIRED_FIELDS", "resolve_motor", "list_motor_presets"]
@@ -94,7 +94,7 @@ def _load_preset(name: str, key: str, file: str | Path | None) -> dict[str, Any]
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
-        raise ScenarioError(path, where, first["msg"]) from exc
+        raise ScenarioError(path, where, error_message(first)) from exc
     return data
 
 

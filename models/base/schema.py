@@ -18,7 +18,36 @@ from typing import Annotated, Any, Union, get_args, get_origin
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["StrictModel", "NonNeg", "Pos", "Frac"]
+from models.base.errors import excerpt
+
+__all__ = ["StrictModel", "NonNeg", "Pos", "Frac", "error_message", "input_text"]
+
+#: Why a string is not read as a number or a boolean (models/base/yamlio.py).
+_NOT_A_STRING = {
+    "float_type": "numbers are decimal (12, -3, 1.5, .5, 1e-3), finite, and not quoted",
+    "int_type": "integers are decimal (12, -3), and not quoted",
+    "bool_type": "booleans are true or false (lower case), not quoted",
+}
+
+
+def input_text(err: dict) -> str:
+    """`` (got X)`` for one pydantic error (a short excerpt of the input; nothing for a
+    missing key or a whole section), and for a string where a number or a boolean belongs,
+    the rule of the strict YAML that made it a string."""
+    if "input" not in err or err["type"] == "missing" or isinstance(err["input"], dict):
+        return ""
+    got = f" (got {excerpt(err['input'])})"
+    if isinstance(err["input"], str) and err["type"] in _NOT_A_STRING:
+        got += "; " + _NOT_A_STRING[err["type"]]
+    return got
+
+
+def error_message(err: dict) -> str:
+    """The message of one pydantic error (``ValidationError.errors()[i]``), input quoted."""
+    msg = err["msg"]
+    if err["type"] == "value_error":
+        msg = msg.removeprefix("Value error, ")
+    return msg + input_text(err)
 
 
 def _tuples(value: Any, ann: Any) -> Any:

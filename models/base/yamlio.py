@@ -49,7 +49,7 @@ from yaml.events import (
 
 from models.base.errors import ScenarioError, excerpt
 
-__all__ = ["MAX_BYTES", "MAX_NODES", "MAX_DEPTH", "load_yaml", "read_yaml", "dump_value", "dump_yaml"]
+__all__ = ["MAX_BYTES", "MAX_NODES", "MAX_DEPTH", "load_yaml", "read_yaml", "dump_value", "dump_yaml", "is_file"]
 
 #: Largest YAML file read, bytes (a scenario is a few kB).
 MAX_BYTES = 1_000_000
@@ -267,6 +267,15 @@ def load_yaml(text: str | bytes, file: str | Path | None = None, key: str = "") 
         raise ScenarioError(file, key, _malformed(exc, text)) from None
 
 
+def is_file(path: str | Path) -> bool:
+    """``Path.is_file`` that is false, not an ``OSError``, for a name the system refuses
+    (too long, a NUL byte)."""
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):
+        return False
+
+
 def read_yaml(path: str | Path, key: str = "") -> Any:
     """Read a YAML file with :func:`load_yaml`, refusing one larger than :data:`MAX_BYTES`
     before reading it whole; an unreadable file is a :class:`ScenarioError` too."""
@@ -274,7 +283,7 @@ def read_yaml(path: str | Path, key: str = "") -> Any:
     try:
         with path.open("rb") as f:
             data = f.read(MAX_BYTES + 1)
-    except OSError as exc:
+    except (OSError, ValueError) as exc:
         raise ScenarioError(path, key, f"cannot read: {exc.strerror or exc}") from None
     if len(data) > MAX_BYTES:
         raise _too_big(path, key, None)

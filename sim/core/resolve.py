@@ -34,6 +34,8 @@ from filters.plugins import PluginError, UnknownNameError
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
+from models.base.schema import error_message
+from models.base.yamlio import is_file
 from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_signal
@@ -149,7 +151,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     if scn.gimbal.model_file:
         base = file.parent if file is not None else Path.cwd()
         mpath = (base / scn.gimbal.model_file).resolve()
-        if not mpath.is_file():
+        if not is_file(mpath):
             raise ScenarioError(file, "gimbal.model_file", f"no such MJCF file: {mpath}")
         xml = mpath.read_text()
     else:
@@ -280,7 +282,7 @@ def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
         except ValidationError as exc:
             err = exc.errors()[0]
             loc = ".".join(str(x) for x in err["loc"])
-            raise ScenarioError(file, f"blocks.{name}.{loc}", err["msg"]) from None
+            raise ScenarioError(file, f"blocks.{name}.{loc}", error_message(err)) from None
         except ValueError as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
     return tuple(out)

@@ -22,10 +22,10 @@ from pydantic import Field, ValidationError, model_validator
 
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
-from models.base.errors import ScenarioError, excerpt
-from models.base.schema import NonNeg, Pos, StrictModel
+from models.base.errors import ScenarioError
+from models.base.schema import NonNeg, Pos, StrictModel, input_text
 from models.base.ticks import run_ticks
-from models.base.yamlio import load_yaml, read_yaml
+from models.base.yamlio import is_file, load_yaml, read_yaml
 from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
@@ -294,14 +294,6 @@ def _loc(err: dict) -> str:
     return ".".join(parts)
 
 
-#: Why a string is not read as a number or a boolean (models/base/yamlio.py).
-_NOT_A_STRING = {
-    "float_type": "numbers are decimal (12, -3, 1.5, .5, 1e-3), finite, and not quoted",
-    "int_type": "integers are decimal (12, -3), and not quoted",
-    "bool_type": "booleans are true or false (lower case), not quoted",
-}
-
-
 def validate(data: Any, file: str | Path | None) -> Scenario:
     """Validate a mapping as a :class:`Scenario`, turning the first error into a
     :class:`ScenarioError` with the key and what is allowed."""
@@ -330,11 +322,8 @@ def validate(data: Any, file: str | Path | None) -> Scenario:
                 allowed = []
             if allowed:
                 msg += f"; allowed here: {', '.join(allowed)}"
-        elif "input" in err and err["type"] != "missing" and not isinstance(err["input"], dict):
-            # a whole section's dict (model-level checks) would flood the one line
-            msg += f" (got {excerpt(err['input'])})"
-            if isinstance(err["input"], str) and err["type"] in _NOT_A_STRING:
-                msg += "; " + _NOT_A_STRING[err["type"]]
+        else:  # the input quoted short (not a whole section's dict: model-level checks)
+            msg += input_text(err)
         raise ScenarioError(file, key, msg) from None
 
 
@@ -382,7 +371,7 @@ def _tags(model: Any) -> tuple:
 def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:
     """Load, override and validate a scenario file; raise :class:`ScenarioError`."""
     path = Path(path)
-    if not path.is_file():
+    if not is_file(path):
         raise ScenarioError(path, "", "no such scenario file")
     data = read_yaml(path)
     if data is None:
@@ -402,15 +391,15 @@ def _complete_partial_noise(data: dict) -> None:
     beside a ``gyro.preset`` is completed with the preset's noise; the terms given win.
     Anything else is left to validation (which refuses a noise without ``model``).
     """
-    from models.gyro import PRESET_DIR
+    from models.gyro import PRESET_DIR, list_presets
 
     g = data.get("gyro")
     if not isinstance(g, dict) or not isinstance(g.get("noise"), dict) or "model" in g["noise"]:
         return
     name = g.get("preset")
-    f = PRESET_DIR / f"{name}.yaml" if isinstance(name, str) and name.isidentifier() else None
-    if f is None or not f.is_file():
+    if not isinstance(name, str) or name not in list_presets():
         return
+    f = PRESET_DIR / f"{name}.yaml"
     pre = read_yaml(f)
     pre = pre.get("noise") if isinstance(pre, dict) else None
     if isinstance(pre, dict):

@@ -26,7 +26,7 @@ import numpy as np
 from filters.base import LTIDenoiser
 from filters.spec import parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError, excerpt
-from models.base.yamlio import read_yaml
+from models.base.yamlio import is_file, read_yaml
 from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
@@ -61,7 +61,7 @@ def load_configs(file: Path) -> dict[str, list[str]]:
     overrides (``--set`` values; none: an empty list or nothing).  The first is the
     reference.  Raises :class:`ScenarioError` naming ``file`` and the configuration."""
     file = Path(file)
-    if not file.is_file():
+    if not is_file(file):
         raise ScenarioError(file, "", "no such configs file")
     data = read_yaml(file)
     if not isinstance(data, dict) or not data:

@@ -41,7 +41,7 @@ from pydantic import Field, ValidationError
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
-from models.base.yamlio import read_yaml
+from models.base.yamlio import is_file, read_yaml
 from sim.core.trace import AXES
 
 __all__ = ["SweepConfig", "load_sweep", "points", "run_point", "run_sweep", "read_store"]
@@ -73,7 +73,7 @@ class SweepConfig(StrictModel):
 
 def load_sweep(path: Path) -> SweepConfig:
     """Read and validate a sweep file (ScenarioError with the key on bad input)."""
-    if not path.is_file():
+    if not is_file(path):
         raise ScenarioError(path, "", "no such sweep file")
     data = read_yaml(path)
     try:

@@ -129,6 +129,34 @@ CASES = [
         ("validate",),
     ),
     Case("not-a-mapping", DATA / "not_a_mapping.yaml", (), None, r"must be a YAML mapping", ("validate",)),
+    # strict YAML (models/base/yamlio.py): bounded, no duplicate keys, no YAML 1.1 coercions
+    Case("billion-laughs", DATA / "billion_laughs.yaml", (), "l4.7", r"more than 100,000 values once its aliases"),
+    Case("duplicate-key", DATA / "duplicate_key.yaml", (), "gyro.preset", r"duplicate key \(lines 5 and 7;"),
+    Case(
+        "duplicate-key-in-set",
+        MINIMAL,
+        ("gyro={preset: adis16405, preset: mpu6050}",),
+        "gyro.preset",
+        r"--set value: duplicate key \(columns 2 and 21;",
+        ("validate",),
+    ),
+    Case("set-hex", MINIMAL, ("duration_s=0x10",), "duration_s", r"valid number \(got '0x10'\); numbers are decimal"),
+    Case("set-sexagesimal", MINIMAL, ("duration_s=1:30",), "duration_s", r"valid number \(got '1:30'\)", ("validate",)),
+    Case(
+        "set-yes-bool",
+        MINIMAL,
+        ("output.recording=yes",),
+        "output.recording",
+        r"valid boolean \(got 'yes'\); booleans are true or false",
+        ("validate",),
+    ),
+    Case(
+        "denoiser-param-yes",
+        MINIMAL,
+        ("denoiser.name=lowpass", "denoiser.params.cutoff_hz=yes"),
+        "denoiser.params.cutoff_hz",
+        r"valid number \(got 'yes'\)",
+    ),
     Case("unknown-denoiser", MINIMAL, ("denoiser.name=wiener9",), "denoiser.name", r"known: .*lowpass.*none"),
     Case(
         "bad-denoiser-param",
@@ -294,6 +322,32 @@ def test_bad_input_is_one_line_exit_2(bad_results, case: Case, cmd: str) -> None
     assert re.search(case.allowed, line), line
     # no output folder, no hidden temporary folder: the parent is as it was
     assert sorted(p.name for p in parent.iterdir()) == (["a_file"] if case.out_under_a_file else [])
+
+
+def test_oversize_and_deeply_nested_files_are_refused_in_one_line(tmp_path, home) -> None:
+    """A file over 1 MB, and 10,000 nested lists: one line, exit 2, no output folder."""
+    files = {
+        "big.yaml": (
+            "name: big\nduration_s: 2.5\ndescription: " + "x" * 1_000_000 + "\n",
+            r"larger than 1,000,000 bytes",
+        ),
+        "deep.yaml": ("name: deep\nduration_s: " + "[" * 10_000 + "]" * 10_000 + "\n", r"nest"),
+    }
+    jobs = []
+    for name, (text, _) in files.items():
+        (tmp_path / name).write_text(text)
+        for cmd in ("run", "validate"):
+            argv = [cmd, str(tmp_path / name)] + (["--out", str(tmp_path / f"out-{name}")] if cmd == "run" else [])
+            jobs.append({"argv": argv, "cwd": str(tmp_path)})
+    if not _SCRIPT.is_file() or not hasattr(os, "fork"):
+        pytest.skip("needs the installed losim script and fork()")
+    procs = _served(jobs, home)
+    for job, proc in zip(jobs, procs, strict=True):
+        name = Path(job["argv"][1]).name
+        assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+        assert len(proc.stderr.splitlines()) == 1 and len(proc.stderr) < 300, proc.stderr[:500]
+        assert proc.stderr.startswith(f"losim: {tmp_path / name}: ") and re.search(files[name][1], proc.stderr)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)
 
 
 def test_yaml_tag_builds_nothing(bad_results) -> None:

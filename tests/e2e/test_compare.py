@@ -14,6 +14,9 @@ from sim.output.compare_report import write_outputs
 from sim.output.recording import read_recording_summary
 from sim.output.recording_paths import entity_prefix
 from sim.studies.compare import run_compare
+from tests.paths import DATA
+
+LAUGHS = DATA / "scenarios" / "billion_laughs.yaml"
 
 P = Path("scenarios/compare_paper.yaml")
 
@@ -150,6 +153,14 @@ def _compare_cli(args: list[str]):
         ),
         ("ref: [denoiser.name=nope]\n", "cfg.yaml: ref: denoiser"),
         ("ref: [\n", "cfg.yaml: malformed YAML"),
+        # strict YAML: duplicates, alias bombs, tags refused; a hex number is a string
+        ("ref: []\nfast: []\nref: [duration_s=3]\n", "cfg.yaml: ref: duplicate key (lines 1 and 3;"),
+        (LAUGHS.read_text(), "once its aliases are expanded"),
+        ("ref: !!python/object/apply:os.system [echo hi]\n", "cfg.yaml: ref: YAML tag not allowed"),
+        (
+            "ref: []\nfast: [controller.closed_loop.natural_hz=0x10]\n",
+            "cfg.yaml: fast: controller.closed_loop.natural_hz: Input should be a valid number (got '0x10')",
+        ),
     ],
 )
 def test_configs_file_errors(tmp_path: Path, text: str, where: str) -> None:
@@ -161,6 +172,23 @@ def test_configs_file_errors(tmp_path: Path, text: str, where: str) -> None:
     line = r.stderr.strip() if hasattr(r, "stderr") else r.output.strip()
     assert len(line.splitlines()) == 1 and line.startswith(f"losim: {tmp_path}/"), line
     assert where in line, line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("spec", "where"),
+    [
+        ("lowpass:cutoff_hz=0x10", "denoiser.params.cutoff_hz: Input should be a valid number (got '0x10')"),
+        ("lowpass:cutoff_hz=yes", "denoiser.params.cutoff_hz: Input should be a valid number (got 'yes')"),
+        ("lowpass:cutoff_hz=!!float 80", "YAML tag not allowed"),
+    ],
+)
+def test_denoiser_spec_values_are_strict(tmp_path: Path, spec: str, where: str) -> None:
+    out = tmp_path / "out"
+    r = _compare_cli(["--denoisers", f"none,{spec}", "--out", str(out), "--set", "duration_s=3"])
+    assert r.exit_code == 2, r.output
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and where in line, line
     assert not out.exists()
 
 

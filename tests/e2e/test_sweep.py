@@ -124,3 +124,26 @@ def test_ray_sweep_end_to_end(tmp_path: Path) -> None:
     finally:
         subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
         shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        ("seeds: 2\nseeds: 3\n", "sweep.yaml: seeds: duplicate key (lines 3 and 4;"),
+        ("seeds: 0x10\n", "sweep.yaml: seeds: Input should be a valid integer"),
+        ("extra: &a [lol, lol]\nmore: [*a, *a, *a]\nset: !!python/name:os.system\n", "sweep.yaml: set: YAML tag"),
+    ],
+)
+def test_a_sweep_file_is_read_strictly(tmp_path: Path, text: str, where: str) -> None:
+    """Duplicate keys, YAML 1.1 numbers and tags: exit 2 and one line, before any point runs."""
+    from typer.testing import CliRunner
+
+    from sim.cli import app
+
+    f = tmp_path / "sweep.yaml"
+    f.write_text(f"scenario: {ROOT / 'scenarios' / 'quickstart.yaml'}\ngrid: {{duration_s: [3]}}\n" + text)
+    r = CliRunner().invoke(app, ["sweep", str(f), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2, r.output
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and line.startswith(f"losim: {tmp_path}/") and where in line, line
+    assert not (tmp_path / "points.csv").exists()
