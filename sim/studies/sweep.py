@@ -41,7 +41,7 @@ from pydantic import Field, ValidationError
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
-from models.base.yamlio import is_file, read_yaml
+from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.trace import AXES
 
 __all__ = ["SweepConfig", "load_sweep", "points", "run_point", "run_sweep", "read_store"]
@@ -106,7 +106,9 @@ class Point:
 
 
 def _fmt(v: Any) -> str:
-    # the --set text that reads back as v (strict YAML: True is written true, None null)
+    # the --set text that reads back as v (strict YAML: True is true, None null, '1e3' quoted)
+    if isinstance(v, str):
+        return dump_value(v)
     return json.dumps(v) if isinstance(v, (list, dict, bool)) or v is None else str(v)
 
 

@@ -162,6 +162,11 @@ def test_sweep_grid_values_reach_the_scenario_as_written(tmp_path: Path) -> None
     pts = points(load_sweep(f))
     got = {(s.output.recording, s.duration_s) for s in (load_scenario(MINIMAL, list(p.overrides)) for p in pts)}
     assert got == {(True, 3.0), (True, 4.5), (False, 3.0), (False, 4.5)}
+    f.write_text(f"scenario: {MINIMAL}\ngrid: {{name: ['1e3', '12', x y, 'true', null]}}\n")
+    names = [load_scenario(MINIMAL, list(p.overrides)).name for p in points(load_sweep(f))[:4]]
+    assert names == ["1e3", "12", "x y", "true"]  # strings stay strings
+    with pytest.raises(ScenarioError, match=r"name: Input should be a valid string \(got None\)"):
+        load_scenario(MINIMAL, list(points(load_sweep(f))[4].overrides))
 
 
 @pytest.mark.parametrize(
