@@ -73,7 +73,8 @@ class ScenarioError(Exception):
 
     def one_line(self) -> str:
         """The single line printed by the CLI: ``FILE: KEY: MESSAGE``."""
-        where = f"{self.file}: {self.key}" if self.key else self.file
+        file = _cut(self.file, KEY_CHARS * 2)
+        where = f"{file}: {self.key}" if self.key else file
         return f"{where}: {self.message}"
 
 

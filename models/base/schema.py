@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from models.base.errors import excerpt
 
-__all__ = ["StrictModel", "NonNeg", "Pos", "Frac", "error_message", "input_text"]
+__all__ = ["StrictModel", "NonNeg", "Pos", "Frac", "error_message", "base_message", "input_text"]
 
 #: Why a string is not read as a number or a boolean (models/base/yamlio.py).
 _NOT_A_STRING = {
@@ -30,10 +30,21 @@ _NOT_A_STRING = {
 }
 
 
+def base_message(err: dict) -> str:
+    """Pydantic's message for one error, without the input where pydantic quotes it whole."""
+    if err["type"] == "union_tag_invalid":
+        ctx = err.get("ctx", {})
+        return f"{ctx.get('discriminator', 'the tag')} must be one of {ctx.get('expected_tags', '?')}"
+    msg = err["msg"]
+    return msg.removeprefix("Value error, ") if err["type"] == "value_error" else msg
+
+
 def input_text(err: dict) -> str:
     """`` (got X)`` for one pydantic error (a short excerpt of the input; nothing for a
     missing key or a whole section), and for a string where a number or a boolean belongs,
     the rule of the strict YAML that made it a string."""
+    if err["type"] == "union_tag_invalid":
+        return f" (got {excerpt(err.get('ctx', {}).get('tag'))})"
     if "input" not in err or err["type"] == "missing" or isinstance(err["input"], dict):
         return ""
     got = f" (got {excerpt(err['input'])})"
@@ -44,10 +55,7 @@ def input_text(err: dict) -> str:
 
 def error_message(err: dict) -> str:
     """The message of one pydantic error (``ValidationError.errors()[i]``), input quoted."""
-    msg = err["msg"]
-    if err["type"] == "value_error":
-        msg = msg.removeprefix("Value error, ")
-    return msg + input_text(err)
+    return base_message(err) + input_text(err)
 
 
 def _tuples(value: Any, ann: Any) -> Any:

@@ -23,7 +23,7 @@ from pydantic import Field, ValidationError, model_validator
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
 from models.base.errors import ScenarioError
-from models.base.schema import NonNeg, Pos, StrictModel, input_text
+from models.base.schema import NonNeg, Pos, StrictModel, base_message, input_text
 from models.base.ticks import run_ticks
 from models.base.yamlio import is_file, load_yaml, read_yaml
 from models.disturbance import DisturbanceConfig
@@ -304,13 +304,11 @@ def validate(data: Any, file: str | Path | None) -> Scenario:
     except ValidationError as exc:
         err = exc.errors(include_url=False)[0]
         key = _loc(err)
-        msg = err["msg"]
+        msg = base_message(err)
         cause = err.get("ctx", {}).get("error")
         if isinstance(cause, KeyedValueError):
             key = f"{key}.{cause.key}" if key else cause.key
             msg = str(cause)
-        elif err["type"] == "value_error":
-            msg = msg.removeprefix("Value error, ")
         elif err["type"] == "union_tag_not_found":
             tags = [t for m in _models_at(err["loc"]) for t in _tags(m)]
             msg = f"needs the key {err['ctx']['discriminator']}" + (f": one of {', '.join(tags)}" if tags else "")

@@ -136,6 +136,13 @@ def test_a_huge_value_is_never_dumped_into_the_message(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError) as exc:
         load_scenario(_scenario(tmp_path, "colour: " + "c" * 900_000))
     assert len(exc.value.one_line()) < 700
+    for item in ("gyro.noise={model: " + "m" * 100_000 + "}", "motor.amplifier.mode=" + "v" * 100_000):
+        with pytest.raises(ScenarioError, match=r"must be one of|should be 'voltage'") as exc:
+            load_scenario(MINIMAL, [item])  # pydantic's own message quotes the tag whole
+        assert len(exc.value.one_line()) < 300, exc.value.one_line()[:400]
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario("s" * 100_000 + ".yaml")
+    assert len(exc.value.one_line()) < 400
 
 
 def test_a_sweep_file_is_read_strictly(tmp_path: Path) -> None:
