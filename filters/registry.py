@@ -144,8 +144,9 @@ def make_denoiser(
         params = cls.Params(**given)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        raise DenoiserSpecError(f"denoiser.params.{loc}", err["msg"]) from None
+        loc = ".".join(str(x) for x in err["loc"])  # empty for a check across parameters
+        key = f"denoiser.params.{loc}" if loc else "denoiser.params"
+        raise DenoiserSpecError(key, err["msg"].removeprefix("Value error, ")) from None
     try:
         den = cls(params, sample_hz, n_axes)
     except ValueError as exc:

@@ -2,10 +2,13 @@
 
 A spec is ``name`` or ``name:key=value:key=value`` (``lowpass:cutoff_hz=80:order=4``): a
 registered denoiser name, then its parameters, each value read as YAML (``80`` a number,
-``true`` a bool, ``[1, 2]`` a list, ``db4`` a string, ``null`` none).  A value cannot hold
-``:`` (use ``--set denoiser.params.KEY=VALUE`` for one that does).  A list of specs is
-comma-separated, and a comma inside brackets belongs to a value
-(``none,wavelet-causal:thresholds_dps=[0.1,0.05]``).
+``true`` a bool, ``[1, 2]`` a list, ``{a: 1}`` a mapping, ``db4`` a string, ``null`` none).
+A list of specs is comma-separated.  A ``:`` or ``,`` inside brackets, braces or quotes
+belongs to a value, so list and mapping values need no escaping
+(``none,wavelet-causal:thresholds_dps=[0.1,0.05]:levels=2``,
+``kalman-colored:plants=[{inertia_kgm2: 0.02, viscous_nms_per_rad: 0.001}]``), and a
+string that holds one is quoted (``x:label='a,b:c'``).  :func:`format_denoiser_spec` writes
+a spec that reads back as the same name and parameters.
 
 ``losim compare``, ``losim sweep`` (``denoisers:``), ``losim bench`` and ``losim denoise``
 all read specs with :func:`parse_denoiser_spec`; the first three turn the parameters into
@@ -14,15 +17,79 @@ scenario overrides with :func:`spec_overrides`.
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import yaml
 
-__all__ = ["SpecError", "parse_denoiser_spec", "split_denoiser_specs", "spec_overrides"]
+__all__ = [
+    "SpecError",
+    "parse_denoiser_spec",
+    "split_denoiser_specs",
+    "format_denoiser_spec",
+    "spec_overrides",
+]
+
+_CLOSE = {"[": "]", "{": "}"}
 
 
 class SpecError(ValueError):
     """A malformed denoiser spec; the message quotes the spec and says what is wrong."""
+
+
+def _split_top(text: str, sep: str) -> list[str]:
+    """``text`` split at each ``sep`` outside brackets, braces and quotes (YAML's flow
+    collections and its single- and double-quoted scalars: ``''`` and a backslash escape).
+
+    Raises
+    ------
+    SpecError
+        A bracket closed by the wrong kind, closed without an opening, or left open; a quote
+        left open.
+    """
+    out: list[str] = []
+    stack: list[str] = []
+    cur: list[str] = []
+    quote = ""
+    prev = ""  # the last character of the current part that is not a space
+    i = 0
+    while i < len(text):
+        ch = text[i]
+        if quote:
+            if quote == '"' and ch == "\\" and i + 1 < len(text):
+                cur.append(text[i : i + 2])
+                i += 2
+                continue
+            if ch == quote:
+                if quote == "'" and text[i + 1 : i + 2] == "'":  # '' is a quote inside '...'
+                    cur.append("''")
+                    i += 2
+                    continue
+                quote = ""
+        elif ch in "'\"" and prev in ("", "=", "[", "{", ",", ":"):  # a quote opens a scalar only
+            quote = ch
+        elif ch in _CLOSE:
+            stack.append(ch)
+        elif ch in "]}":
+            if not stack:
+                raise SpecError(f"'{text}': '{ch}' without its opening bracket")
+            if _CLOSE[stack.pop()] != ch:
+                raise SpecError(f"'{text}': '{ch}' closes a bracket of another kind")
+        elif ch == sep and not stack:
+            out.append("".join(cur))
+            cur, prev = [], ""
+            i += 1
+            continue
+        cur.append(ch)
+        if not ch.isspace():
+            prev = ch
+        i += 1
+    if quote:
+        raise SpecError(f"'{text}': unclosed quote {quote}")
+    if stack:
+        raise SpecError(f"'{text}': unclosed bracket '{stack[-1]}'")
+    out.append("".join(cur))
+    return out
 
 
 def parse_denoiser_spec(spec: str) -> tuple[str, dict[str, Any]]:
@@ -45,9 +112,9 @@ def parse_denoiser_spec(spec: str) -> tuple[str, dict[str, Any]]:
     ------
     SpecError
         No name, a part that is not ``key=value``, an empty key or value, a key given
-        twice, or a value that is not YAML.
+        twice, a value that is not YAML, or unbalanced brackets or quotes.
     """
-    name, *parts = (p.strip() for p in str(spec).split(":"))
+    name, *parts = (p.strip() for p in _split_top(str(spec), ":"))
     if not name:
         raise SpecError(f"'{spec}': no denoiser name (a spec is name or name:key=value:key=value)")
     params: dict[str, Any] = {}
@@ -55,7 +122,8 @@ def parse_denoiser_spec(spec: str) -> tuple[str, dict[str, Any]]:
         if not item:
             continue
         if "=" not in item:
-            raise SpecError(f"'{spec}': parameter '{item}' is not key=value")
+            hint = " (quote a value that holds ':' or ',')" if params else ""  # likely a value's tail
+            raise SpecError(f"'{spec}': parameter '{item}' is not key=value{hint}")
         key, raw = (s.strip() for s in item.split("=", 1))
         if not key:
             raise SpecError(f"'{spec}': parameter '{item}' has no key")
@@ -73,30 +141,27 @@ def parse_denoiser_spec(spec: str) -> tuple[str, dict[str, Any]]:
 
 def split_denoiser_specs(text: str) -> list[str]:
     """A comma-separated list of specs -> the specs (empty ones dropped); a comma inside
-    ``[]`` or ``{}`` belongs to a value.
+    ``[]``, ``{}`` or quotes belongs to a value.
 
     Raises
     ------
     SpecError
-        Unbalanced brackets.
+        Unbalanced brackets or quotes.
     """
-    out, depth, cur = [], 0, []
-    for ch in text:
-        if ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-            if depth < 0:
-                raise SpecError(f"'{text}': '{ch}' without its opening bracket")
-        if ch == "," and depth == 0:
-            out.append("".join(cur))
-            cur = []
-        else:
-            cur.append(ch)
-    if depth:
-        raise SpecError(f"'{text}': unclosed bracket")
-    out.append("".join(cur))
-    return [s.strip() for s in out if s.strip()]
+    return [s.strip() for s in _split_top(text, ",") if s.strip()]
+
+
+def format_denoiser_spec(name: str, params: dict[str, Any]) -> str:
+    """The spec ``name:key=value...`` that :func:`parse_denoiser_spec` reads back as
+    ``(name, params)``: values as one-line YAML, a string double-quoted when it holds a
+    ``:``, a ``,``, a bracket, a quote or a line break."""
+    parts = [name]
+    for key, value in params.items():
+        text = _yaml_text(value)
+        if isinstance(value, str) and any(c in text for c in ":,[]{}'\"\n"):
+            text = json.dumps(value)  # a YAML double-quoted scalar, on one line
+        parts.append(f"{key}={text}")
+    return ":".join(parts)
 
 
 def _yaml_text(value: Any) -> str:

@@ -160,7 +160,13 @@ def main() -> None:  # pragma: no cover - entry point convenience
 def compare(
     scenario: Path,
     denoisers: Annotated[
-        str, typer.Option("--denoisers", help="Comma-separated names; name:param=value sets a parameter.")
+        str,
+        typer.Option(
+            "--denoisers",
+            help="Comma-separated denoisers; name:param=value:param=value sets parameters, a value is YAML: "
+            "lists and mappings as they are (wavelet-causal:thresholds_dps=[0.1,0.05]), a string holding : or , "
+            "quoted.",
+        ),
     ] = "none,lowpass",
     seeds: Annotated[int, typer.Option("--seeds", min=2, help="Seeds per denoiser (common random numbers).")] = 8,
     set_: SetOpt = None,

@@ -26,6 +26,7 @@ from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
 from models.motor import MotorConfig
+from sim.core.scenario_checks import check_scenario
 
 __all__ = [
     "Scenario",
@@ -183,8 +184,7 @@ class Scenario(StrictModel):
                 "gyro.noise.sample_hz",
                 f"{sample_hz:g} Hz{_from_preset(self.gyro, 'noise')} must divide physics_hz ({fp:g})",
             )
-        if self.duration_s <= self.metrics.warmup_s + self.metrics.window_s:
-            raise KeyedValueError("duration_s", "must exceed metrics.warmup_s + metrics.window_s")
+        check_scenario(self, gyro)  # metrics windows, Nyquist, command, gyro sanity
         return self
 
     @property

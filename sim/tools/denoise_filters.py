@@ -108,8 +108,9 @@ def build_denoiser(spec: DenoiserSpec, fs: float, noise: ARNoise, plant: Colored
         return cls(cls.Params(**{**base, **spec.overrides}), fs, 1)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        raise ScenarioError("--denoisers", "", f"{spec.name}: {loc}: {err['msg']}") from None
+        loc = ".".join(str(x) for x in err["loc"])  # empty for a check across parameters
+        msg = err["msg"].removeprefix("Value error, ")
+        raise ScenarioError("--denoisers", "", f"{spec.name}: {loc}: {msg}" if loc else f"{spec.name}: {msg}") from None
     except ValueError as exc:
         raise ScenarioError("--denoisers", "", f"{spec.name}: {exc}") from None
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from models.base.errors import ScenarioError
+from sim.tools.gyro_record_checks import check_column_name, check_rate_values
 
 __all__ = [
     "MIN_SAMPLES",
@@ -211,7 +212,9 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
         (``--column``); a value that is not a number or not finite, naming its line
         (``--column``); ``sample_hz <= 0`` or disagreeing with the file's timestamps
         (``--sample-hz``); unknown units or units that contradict the column's name
-        (``--units``); a record (or every rest segment) shorter than :data:`MIN_SAMPLES`.
+        (``--units``); a record (or every rest segment) shorter than :data:`MIN_SAMPLES`; a
+        column that is not a gyro's rate at rest (:mod:`sim.tools.gyro_record_checks`: the
+        time column, values beyond any gyro's range, constant, monotonic).
     """
     file = Path(file)
     if not (isinstance(sample_hz, int | float) and math.isfinite(sample_hz) and sample_hz > 0):
@@ -229,6 +232,7 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
         raise ScenarioError(file, "", f"line {hdr_i + 1} should name the columns, got numbers: {lines[hdr_i][:60]}")
     if column not in names:
         raise ScenarioError(file, "--column", f"no column '{column}'; columns: {', '.join(names)}")
+    check_column_name(file, column, TIME_COLUMNS, REST_COLUMN)
     for suffix, u in (("_rps", "rps"), ("_dps", "dps")):
         if column.endswith(suffix) and units != u:
             raise ScenarioError(file, "--units", f"column '{column}' is named in {u}, but --units is {units}")
@@ -266,6 +270,7 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
         )
     segs = [x[a:b] for a, b in spans]
     used = np.concatenate(segs)
+    check_rate_values(file, column, x, used, first + 1)
     return GyroRecord(
         file=file,
         column=column,

@@ -281,7 +281,8 @@ def test_parse_denoiser_spec(spec: str, name: str, params: dict) -> None:
         ("lowpass:=3", "has no key"),
         ("lowpass:cutoff_hz=", r"parameter 'cutoff_hz' has no value \(write cutoff_hz=null for none\)"),
         ("lowpass:order=2:order=3", "given twice"),
-        ("lowpass:order=[1", r"^'lowpass:order=\[1': value of 'order' is not valid YAML"),
+        ("lowpass:order=[1", r"^'lowpass:order=\[1': unclosed bracket '\['"),
+        ("lowpass:order=[1}", r"^'lowpass:order=\[1}': '}' closes a bracket of another kind"),
     ],
 )
 def test_a_bad_spec_says_what_is_wrong(spec: str, match: str) -> None:

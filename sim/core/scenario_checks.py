@@ -1,0 +1,283 @@
+"""Cross-field sanity checks of a scenario: what validates field by field but cannot mean anything.
+
+:func:`check_scenario` runs from :class:`sim.core.scenario.Scenario`'s model validator,
+after the rate checks, on the gyro section merged with its preset.  Each check refuses
+one kind of silent nonsense with a :class:`sim.core.scenario.KeyedValueError` naming the
+key, the value, the limit and why (docs/errors.md):
+
+* **metrics** (counted in whole control ticks, ``round(seconds * control_hz)``,
+  :func:`models.base.ticks.window_ticks`): a jitter window of at least
+  :data:`MIN_WINDOW_TICKS` ticks (a least-squares line through fewer points leaves no
+  residual: a jitter of exactly 0), an exposure of at least :data:`MIN_EXPOSURE_TICKS`
+  (the mean over one tick is the sample itself: an exposure jitter of exactly 0) and no
+  longer than the window, and a run whose part after the warm-up holds one window plus
+  :data:`RW_EXTRA_TICKS` (the LOS random walk's variance at lag ``window_s`` needs two
+  differences), so every metric of ``sim.core.metrics`` is computed from real data;
+* **periodic inputs** against the Nyquist frequency of the rate they are evaluated at:
+  command sines, base-rate and vibration sines and the start of a PSD table at the control
+  rate (they are commands of the control ticks); the gyro's bandwidth at the physics rate
+  (its noise is generated there); a structural mode below ``physics_hz / pi`` (its stiffness
+  is integrated explicitly: beyond that the integration is unstable);
+* **the rate command**: each step and sine starts within the run (else it never acts), and
+  its peak on each axis stays within the gyro's range and ``metrics.divergence_rate_dps``
+  (beyond either the loop cannot follow it, or following it is the divergence criterion);
+  the base rate's sines plus 3 sigma of its random part stay within
+  ``metrics.divergence_rate_dps`` too;
+* **the gyro**: a quantum below the full scale, a bias inside it, a scale factor gain in
+  ``(0, 2)``, a misalignment below 90 degrees, a start-up calibration of at least one
+  gyro sample.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NoReturn
+
+from models.base.ticks import window_ticks
+
+if TYPE_CHECKING:
+    from models.gyro import GyroConfig
+    from sim.core.scenario import Scenario
+
+__all__ = [
+    "MIN_WINDOW_TICKS",
+    "MIN_EXPOSURE_TICKS",
+    "RW_EXTRA_TICKS",
+    "check_scenario",
+    "min_duration_s",
+]
+
+#: Shortest jitter window, control ticks: a line through 2 points leaves no residual.
+MIN_WINDOW_TICKS: int = 3
+#: Shortest exposure, control ticks: the mean over 1 tick is the sample itself.
+MIN_EXPOSURE_TICKS: int = 2
+#: Ticks beyond one window that the LOS random walk needs (2 differences at lag window_s).
+RW_EXTRA_TICKS: int = 2
+
+
+def _refuse(key: str, message: str) -> NoReturn:
+    from sim.core.scenario import KeyedValueError  # the scenario module imports this one
+
+    raise KeyedValueError(key, message)
+
+
+def _preset(scn: Scenario, key: str) -> str:
+    from sim.core.scenario import _from_preset
+
+    return _from_preset(scn.gyro, key)
+
+
+def _s(x: float) -> str:
+    """A duration or frequency in the shortest form that reads back as the same number."""
+    return f"{x:.10g}"
+
+
+def check_scenario(scn: Scenario, gyro: GyroConfig) -> None:
+    """Refuse the first nonsense of ``scn`` (module docstring); ``gyro`` is its merged gyro."""
+    _check_metrics(scn)
+    _check_periodic(scn, gyro)
+    _check_command(scn, gyro)
+    _check_base_rate(scn)
+    _check_gyro(scn, gyro)
+
+
+# ------------------------------------------------------------------------------ metrics
+def min_duration_s(scn: Scenario) -> float:
+    """The shortest ``duration_s`` whose metrics are all computed (module docstring), s."""
+    fc, mt = scn.control_hz, scn.metrics
+    return (window_ticks(mt.warmup_s, fc) + window_ticks(mt.window_s, fc) + RW_EXTRA_TICKS) / fc
+
+
+def _check_metrics(scn: Scenario) -> None:
+    mt, fc = scn.metrics, scn.control_hz
+    tick = 1.0 / fc
+    m = window_ticks(mt.window_s, fc)
+    if m < MIN_WINDOW_TICKS:
+        _refuse(
+            "metrics.window_s",
+            f"{_s(mt.window_s)} s is {m} control tick(s) (1/control_hz = {_s(tick)} s); the jitter removes each "
+            f"window's own least-squares line, which needs at least {MIN_WINDOW_TICKS} ticks: at least "
+            f"{_s(MIN_WINDOW_TICKS * tick)} s",
+        )
+    me = window_ticks(mt.exposure_s, fc)
+    if me < MIN_EXPOSURE_TICKS:
+        _refuse(
+            "metrics.exposure_s",
+            f"{_s(mt.exposure_s)} s is {me} control tick(s) (1/control_hz = {_s(tick)} s); the exposure jitter "
+            f"removes the mean over one exposure, which over fewer than {MIN_EXPOSURE_TICKS} ticks leaves "
+            f"nothing: at least {_s(MIN_EXPOSURE_TICKS * tick)} s",
+        )
+    if me > m:
+        _refuse(
+            "metrics.exposure_s",
+            f"{_s(mt.exposure_s)} s is longer than metrics.window_s ({_s(mt.window_s)} s): the exposure jitter is "
+            "the smear within one exposure, the part of the jitter window's motion a camera sees; an exposure "
+            "longer than the window would count the drift the window removes",
+        )
+    k0 = window_ticks(mt.warmup_s, fc)
+    n = scn.n_ticks
+    need = m + RW_EXTRA_TICKS
+    if n - k0 < need:
+        _refuse(
+            "duration_s",
+            f"{_s(scn.duration_s)} s is {n} control ticks; after metrics.warmup_s ({k0} ticks) "
+            f"{max(n - k0, 0)} remain, and the metrics need at least {need}: one metrics.window_s of {m} ticks "
+            f"for the jitter and {RW_EXTRA_TICKS} more for the LOS random walk at lag window_s; duration_s must "
+            f"be at least {_s(min_duration_s(scn))} s",
+        )
+
+
+# ------------------------------------------------------------------- periodic inputs
+def _check_periodic(scn: Scenario, gyro: GyroConfig) -> None:
+    nyq = scn.control_hz / 2.0
+    sines = [(f"command.sines.{i}", s.frequency_hz, "the command") for i, s in enumerate(scn.command.sines)]
+    d = scn.disturbance
+    sines += [
+        (f"disturbance.base_rate.sines.{i}", s.frequency_hz, "the base rate") for i, s in enumerate(d.base_rate.sines)
+    ]
+    sines += [
+        (f"disturbance.linear_vibration.sines.{i}", s.frequency_hz, "the base velocity")
+        for i, s in enumerate(d.linear_vibration.sines)
+    ]
+    for key, f, what in sines:
+        if f >= nyq:
+            _refuse(
+                f"{key}.frequency_hz",
+                f"{_s(f)} Hz is not below half the control rate ({_s(nyq)} Hz): {what} is evaluated at the control "
+                "ticks, where a sine at or above that frequency is an alias of a lower one",
+            )
+    tables = [(f"disturbance.base_rate.random.{i}", c) for i, c in enumerate(d.base_rate.random)]
+    tables += [(f"disturbance.linear_vibration.random.{i}", c) for i, c in enumerate(d.linear_vibration.random)]
+    for key, c in tables:
+        if c.psd[0][0] >= nyq:
+            _refuse(
+                f"{key}.psd",
+                f"the table starts at {_s(c.psd[0][0])} Hz, not below half the control rate ({_s(nyq)} Hz): "
+                "nothing of it can be commanded",
+            )
+    fp = scn.physics_hz
+    if gyro.bandwidth_hz is not None and gyro.bandwidth_hz >= fp / 2.0:
+        _refuse(
+            "gyro.bandwidth_hz",
+            f"{_s(gyro.bandwidth_hz)} Hz{_preset(scn, 'bandwidth_hz')} is not below half the physics rate "
+            f"({_s(fp / 2.0)} Hz): the gyro noise is generated at physics_hz, so the band above that would be "
+            "missing; raise physics_hz above twice the bandwidth",
+        )
+    sm = scn.gimbal.structural_mode
+    if sm is not None and sm.frequency_hz >= fp / math.pi:
+        _refuse(
+            "gimbal.structural_mode.frequency_hz",
+            f"{_s(sm.frequency_hz)} Hz is not below physics_hz / pi ({fp / math.pi:.6g} Hz): the mode's stiffness "
+            "is integrated explicitly at the physics step, which is unstable for 2 pi f / physics_hz >= 2; "
+            "raise physics_hz",
+        )
+
+
+# ---------------------------------------------------------------------- rate command
+def _check_base_rate(scn: Scenario) -> None:
+    from models.disturbance import ANG_AXES
+    from models.disturbance_psd import psd_integral
+
+    br, lim = scn.disturbance.base_rate, scn.metrics.divergence_rate_dps
+    nyq = scn.control_hz / 2.0
+    for axis in ANG_AXES:
+        sines = [
+            (s.amplitude_dps, f"disturbance.base_rate.sines.{i}.amplitude_dps")
+            for i, s in enumerate(br.sines)
+            if s.axis == axis
+        ]
+        rnd = [
+            (3.0 * math.sqrt(psd_integral(c, 0.0, nyq)), f"disturbance.base_rate.random.{i}.psd")
+            for i, c in enumerate(br.random)
+            if c.axis == axis
+        ]
+        comps = sines + rnd
+        peak = sum(a for a, _k in comps)
+        if comps and not peak <= lim:
+            _refuse(
+                max(comps)[1],
+                f"the base rate about {axis} reaches {peak:.6g} deg/s (sine amplitudes plus 3 sigma of the random "
+                f"part), beyond metrics.divergence_rate_dps ({_s(lim)} deg/s), the largest rate this scenario "
+                "treats as physical",
+            )
+
+
+def _check_command(scn: Scenario, gyro: GyroConfig) -> None:
+    cmd = scn.command
+    last = (scn.n_ticks - 1) / scn.control_hz
+    parts = [(f"command.steps.{i}", s) for i, s in enumerate(cmd.steps)]
+    parts += [(f"command.sines.{i}", s) for i, s in enumerate(cmd.sines)]
+    for key, s in parts:
+        if s.start_s > last:
+            _refuse(
+                f"{key}.start_s",
+                f"{_s(s.start_s)} s is after the last tick of the run ({_s(last)} s, duration_s "
+                f"{_s(scn.duration_s)} s): it would never act",
+            )
+    limits = [
+        (gyro.range_dps, f"gyro.range_dps ({_s(gyro.range_dps)} deg/s{_preset(scn, 'range_dps')}): the gyro "
+         "saturates there, so the loop cannot follow it"),
+        (scn.metrics.divergence_rate_dps, f"metrics.divergence_rate_dps ({_s(scn.metrics.divergence_rate_dps)} "
+         "deg/s): a payload that follows it is declared diverged"),
+    ]  # fmt: skip
+    for axis in ("azimuth", "elevation"):
+        steps = sorted(
+            (s.start_s, s.amplitude_dps, k) for k, s in parts if s.axis == axis and k.startswith("command.steps")
+        )
+        sines = [(s.amplitude_dps, k) for k, s in parts if s.axis == axis and k.startswith("command.sines")]
+        level, peak = 0.0, 0.0
+        for _t, a, _k in steps:
+            level += a
+            peak = max(peak, abs(level))
+        peak += sum(a for a, _k in sines)
+        comps = [(abs(a), k) for _t, a, k in steps] + sines
+        if not comps:
+            continue
+        key = max(comps)[1]
+        for limit, why in limits:
+            if peak > limit:
+                _refuse(
+                    f"{key}.amplitude_dps",
+                    f"the rate command on {axis} reaches {peak:.6g} deg/s (steps, plus sine amplitudes), beyond {why}",
+                )
+
+
+# ------------------------------------------------------------------------------- gyro
+def _check_gyro(scn: Scenario, gyro: GyroConfig) -> None:
+    rng = gyro.range_dps
+    if gyro.quantization_dps >= rng:
+        _refuse(
+            "gyro.quantization_dps",
+            f"{_s(gyro.quantization_dps)} deg/s{_preset(scn, 'quantization_dps')} is not below the full scale "
+            f"gyro.range_dps ({_s(rng)} deg/s): one LSB would span the whole range",
+        )
+    for i, b in enumerate(gyro.bias_dps):
+        if abs(b) >= rng:
+            _refuse(
+                f"gyro.bias_dps.{i}",
+                f"{_s(b)} deg/s{_preset(scn, 'bias_dps')} is not inside the full scale gyro.range_dps "
+                f"(+-{_s(rng)} deg/s): the output would sit at its limit",
+            )
+    for i, p in enumerate(gyro.scale_factor_error_ppm):
+        if abs(p) >= 1e6:
+            _refuse(
+                f"gyro.scale_factor_error_ppm.{i}",
+                f"{_s(p)} ppm{_preset(scn, 'scale_factor_error_ppm')} makes the gain 1 + ppm*1e-6 = "
+                f"{1 + p * 1e-6:.6g}; it must stay in (0, 2), |ppm| < 1e6 (a gain <= 0 turns the feedback around)",
+            )
+    lim = 500.0 * math.pi
+    for i, m in enumerate(gyro.misalignment_mrad):
+        if abs(m) >= lim:
+            _refuse(
+                f"gyro.misalignment_mrad.{i}",
+                f"{_s(m)} mrad{_preset(scn, 'misalignment_mrad')} is not below 90 degrees ({lim:.6g} mrad): the "
+                "sensitive axis would not point along its gimbal axis",
+            )
+    cal = gyro.startup_calibration_s
+    fo = gyro.output_hz or scn.control_hz
+    if 0.0 < cal and window_ticks(cal, fo) < 1:
+        _refuse(
+            "gyro.startup_calibration_s",
+            f"{_s(cal)} s{_preset(scn, 'startup_calibration_s')} is shorter than one gyro sample "
+            f"(1/output_hz = {_s(1.0 / fo)} s): the calibration averages whole samples; give 0 for none",
+        )
