@@ -78,7 +78,8 @@ class StructuralMode(StrictModel):
 
     axis: GimbalAxis = Field(description="Gimbal axis whose drive is compliant.")
     frequency_hz: Pos = Field(
-        description="Resonance frequency of the two-mass system, Hz: k = (2 pi f)^2 J_m J_l / (J_m + J_l)."
+        description="Resonance frequency of the two-mass system, Hz: k = (2 pi f)^2 J_m J_l / (J_m + J_l); "
+        "below physics_hz / pi (its stiffness is integrated explicitly)."
     )
     damping: float = Field(0.02, gt=0.0, lt=1.0, description="Damping ratio of the mode.")
     motor_side_inertia_kgm2: Pos = Field(

@@ -156,27 +156,33 @@ class GyroConfig(StrictModel):
     )
     bandwidth_hz: Pos | None = Field(
         None,
-        description=("Natural frequency of the gyro's second-order low-pass, Hz; None = no filter."),
+        description=(
+            "Natural frequency of the gyro's second-order low-pass, Hz; below physics_hz / 2 (the noise "
+            "is generated at the physics rate). None = no filter."
+        ),
     )
     bandwidth_damping: Pos = Field(0.7071, description="Damping ratio of the low-pass (0.7071 = Butterworth).")
     scale_factor_error_ppm: tuple[float, float] = Field(
         (0.0, 0.0),
-        description="Scale factor error of (azimuth, elevation), ppm: gain 1 + ppm*1e-6.",
+        description="Scale factor error of (azimuth, elevation), ppm: gain 1 + ppm*1e-6; |ppm| < 1e6.",
     )
     misalignment_mrad: tuple[float, float] = Field(
         (0.0, 0.0),
         description=(
             "Misalignment of (azimuth, elevation), mrad. The azimuth sensitive axis is the "
             "payload z axis tilted toward +x by angle m0: (sin m0, 0, cos m0); the elevation "
-            "sensitive axis is the payload y axis tilted toward +x by m1: (sin m1, cos m1, 0)."
+            "sensitive axis is the payload y axis tilted toward +x by m1: (sin m1, cos m1, 0). "
+            "Below 90 degrees (pi/2 rad)."
         ),
     )
-    bias_dps: tuple[float, float] = Field((0.0, 0.0), description="Constant bias of (azimuth, elevation), deg/s.")
+    bias_dps: tuple[float, float] = Field(
+        (0.0, 0.0), description="Constant bias of (azimuth, elevation), deg/s; inside +-range_dps."
+    )
     startup_calibration_s: NonNeg = Field(
         0.0,
         description=(
             "Length of a still period before t = 0 whose mean gyro output is subtracted from "
-            "the output (bias calibration at start-up), s; 0 = none."
+            "the output (bias calibration at start-up), s; 0 = none, else at least one gyro sample."
         ),
     )
     noise: IEEENoise | ARNoise | None = Field(
@@ -197,7 +203,9 @@ class GyroConfig(StrictModel):
             "noise only. None = white at the physics rate."
         ),
     )
-    quantization_dps: NonNeg = Field(0.0, description="Output quantum (one LSB), deg/s; 0 = no quantisation.")
+    quantization_dps: NonNeg = Field(
+        0.0, description="Output quantum (one LSB), deg/s; 0 = no quantisation; below range_dps."
+    )
     range_dps: Pos = Field(300.0, description="Output saturation, +-deg/s.")
 
     @model_validator(mode="after")

@@ -77,8 +77,11 @@ class CommandStep(StrictModel):
     """A step of the rate command."""
 
     axis: Axis = Field(description="Axis commanded (payload frame: azimuth = cross-elevation).")
-    start_s: NonNeg = Field(description="Time of the step, s.")
-    amplitude_dps: float = Field(description="Step size, deg/s.")
+    start_s: NonNeg = Field(description="Time of the step, s; within the run.")
+    amplitude_dps: float = Field(
+        description="Step size, deg/s; the command's peak on an axis stays within gyro.range_dps and "
+        "metrics.divergence_rate_dps."
+    )
 
 
 class CommandSine(StrictModel):
@@ -86,9 +89,9 @@ class CommandSine(StrictModel):
 
     axis: Axis = Field(description="Axis commanded.")
     amplitude_dps: NonNeg = Field(description="Amplitude, deg/s.")
-    frequency_hz: Pos = Field(description="Frequency, Hz.")
+    frequency_hz: Pos = Field(description="Frequency, Hz; below control_hz / 2.")
     phase_deg: float = Field(0.0, description="Phase, deg.")
-    start_s: NonNeg = Field(0.0, description="Start time, s.")
+    start_s: NonNeg = Field(0.0, description="Start time, s; within the run.")
 
 
 class CommandConfig(StrictModel):
@@ -101,13 +104,21 @@ class CommandConfig(StrictModel):
 class MetricsConfig(StrictModel):
     """How the LOS metrics are computed."""
 
-    warmup_s: NonNeg = Field(1.0, description="Time discarded at the start, s.")
+    warmup_s: NonNeg = Field(
+        1.0,
+        description="Time discarded at the start, s (whole control ticks); the rest of the run must "
+        "hold one window plus 2 ticks.",
+    )
     window_s: Pos = Field(
         1.0,
         description="Window of the jitter (each window's own least-squares line removed) "
-        "and the lag of the LOS random walk, s.",
+        "and the lag of the LOS random walk, s; whole control ticks (rounded), at least 3.",
     )
-    exposure_s: Pos = Field(0.01, description="Camera exposure for the exposure jitter, s.")
+    exposure_s: Pos = Field(
+        0.01,
+        description="Camera exposure for the exposure jitter, s; whole control ticks (rounded), "
+        "at least 2, at most window_s.",
+    )
     divergence_rate_dps: Pos = Field(
         5000.0, description="A true payload rate beyond this ends the run as diverged, deg/s."
     )

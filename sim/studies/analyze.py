@@ -93,6 +93,12 @@ def _pinned(path: Path, sets: list[str]) -> tuple[Resolved, dict[str, object]]:
     return built, pins
 
 
+def _quiet_exposure(ref: Resolved) -> dict[str, object]:
+    """The exposure of the quiet runs: the scenario's, cut to :data:`QUIET`'s window (an
+    exposure may not be longer than the jitter window; the quiet runs compute no metrics)."""
+    return {"metrics.exposure_s": min(ref.scenario.metrics.exposure_s, float(QUIET["metrics.window_s"]))}
+
+
 def _sines(pairs: list[tuple[str, float]], amp_dps: float) -> list[dict[str, object]]:
     return [{"axis": ax, "amplitude_dps": amp_dps, "frequency_hz": f} for ax, f in pairs]
 
@@ -123,6 +129,7 @@ def identify_loop(
     from sim.core.scenario import scenario_variant
 
     ref, pins = _pinned(path, sets)
+    pins |= _quiet_exposure(ref)
     fc = ref.scenario.control_hz
     f_all = sine_grid(0.5, 0.45 * fc, 2 * n_freq, 1.0 / record_s)
     sets_ax = {AXES[0]: f_all[0::2], AXES[1]: f_all[1::2]}
@@ -169,6 +176,7 @@ def measure_isolation(
     from sim.core.scenario import scenario_variant
 
     ref, pins = _pinned(path, sets)
+    pins |= _quiet_exposure(ref)
     fc = ref.scenario.control_hz
     if freqs is None:
         freqs = sine_grid(0.5, min(200.0, 0.4 * fc), 14, 1.0 / record_s)
