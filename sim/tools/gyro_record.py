@@ -245,7 +245,8 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
         raise ScenarioError(file, "", "comment lines after the header are not supported")
     ncol = len(names)
     x = _column(file, lines, first, names.index(column), ncol, "--column", column)
-    x = np.degrees(x) if units == "rps" else x
+    with np.errstate(over="ignore"):  # an overflow to inf is refused by check_rate_values
+        x = np.degrees(x) if units == "rps" else x
     timing = None
     tname = next((c for c in TIME_COLUMNS if c in names), None)
     if tname is not None:

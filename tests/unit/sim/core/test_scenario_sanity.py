@@ -270,6 +270,7 @@ def _metrics_of(n: int, m: int, me: int) -> dict[str, np.ndarray]:
         return axis_metrics(los, rate, np.zeros((n, 2)), err, 1000.0, 0.0, m / 1000, me / 1000)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy's variance of no data
 def test_the_minimums_are_where_the_metrics_stop_meaning_anything() -> None:
     """At the minimums every metric is a finite, non-zero figure; one tick less and one of
     them is 0 (to rounding; the LOS noise is ~10 urad) or not a number: the bounds are

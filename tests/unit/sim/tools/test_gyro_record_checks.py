@@ -1,0 +1,100 @@
+"""``fit-gyro`` and ``denoise`` refuse a column that is not a gyro's rate at rest
+(``sim.tools.gyro_record_checks``): the time column, a ramp or counter, a constant, values
+no gyro measures; a real-looking record passes, and nothing is written for a refused one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models.base.errors import ScenarioError
+from sim.tools import fitgyro
+from sim.tools.gyro_record import MIN_SAMPLES, read_record
+from sim.tools.gyro_record_checks import MAX_RATE_DPS
+
+FS = 100.0
+N = 2000
+
+
+def _csv(path: Path, cols: dict[str, np.ndarray]) -> Path:
+    names = list(cols)
+    rows = np.column_stack([cols[c] for c in names])
+    lines = ["# fixture", ",".join(names)] + [",".join(repr(float(v)) for v in r) for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture
+def record(tmp_path: Path) -> Path:
+    rng = np.random.default_rng(3)
+    k = np.arange(N)
+    x = 0.2 + 0.05 * rng.standard_normal(N)
+    big = x.copy()
+    big[10] = 1e300
+    return _csv(
+        tmp_path / "rec.csv",
+        {
+            "t_s": k / FS,
+            "gx_dps": x,
+            "counter": k.astype(float),
+            "falling_dps": 5.0 - 1e-3 * k,
+            "flat_dps": np.full(N, 0.125),
+            "stepped_dps": np.where(k < N // 2, 0.0, 0.05),  # never decreases: a step, not noise
+            "big_dps": big,
+            "huge_rps": np.full(N, 1e307) + k,  # overflows to inf in deg/s
+            "big_rps": x * 20000.0,  # ~4000 rad/s: beyond any gyro
+        },
+    )
+
+
+def test_a_noise_record_passes(record: Path) -> None:
+    rec = read_record(record, "gx_dps", FS, "dps")
+    assert rec.n_used == N and rec.timing is not None
+
+
+@pytest.mark.parametrize(
+    ("column", "units", "match"),
+    [
+        ("t_s", "dps", r"'t_s' is the time column, not a rate"),
+        ("counter", "dps", r"never decreases: it increases from 0 to 1999 over 2000 rows, like a time stamp"),
+        ("falling_dps", "dps", r"never increases: it decreases from 5 to 3\.001"),
+        ("flat_dps", "dps", r"is constant \(0\.125 deg/s in all 2000 samples analysed\)"),
+        ("stepped_dps", "dps", r"never decreases"),
+        (
+            "big_dps",
+            "dps",
+            rf"line 13 \(data row 11\): 1e\+300 deg/s .* beyond any gyro's range \(\|rate\| <= {MAX_RATE_DPS:g}",
+        ),
+        ("huge_rps", "rps", r"data row 1\): inf deg/s"),
+        ("big_rps", "rps", r"or --units is wrong"),
+    ],
+)
+def test_not_a_rate_at_rest_is_refused(record: Path, column: str, units: str, match: str) -> None:
+    with pytest.raises(ScenarioError, match=match) as err:
+        read_record(record, column, FS, units)
+    assert err.value.key == "--column" and err.value.file == str(record)
+
+
+def test_the_rest_flag_is_not_a_rate(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    f = _csv(tmp_path / "b.csv", {"gz_dps": rng.standard_normal(3 * N), "movement": np.zeros(3 * N)})
+    with pytest.raises(ScenarioError, match=r"'movement' is the rest flag"):
+        read_record(f, "movement", FS, "dps")
+
+
+def test_too_few_samples_states_the_minimum(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    f = _csv(tmp_path / "s.csv", {"gz_dps": rng.standard_normal(MIN_SAMPLES - 1)})
+    with pytest.raises(ScenarioError, match=rf"{MIN_SAMPLES - 1} samples, the fit needs at least {MIN_SAMPLES}"):
+        read_record(f, "gz_dps", FS, "dps")
+
+
+def test_fit_gyro_on_the_time_ramp_writes_nothing(record: Path) -> None:
+    out = record.parent / "out"
+    for column in ("t_s", "counter"):
+        with pytest.raises(ScenarioError):
+            fitgyro.fit_gyro_main(record, column, FS, "dps", out)
+    assert not out.exists()
+    assert sorted(p.name for p in record.parent.iterdir()) == ["rec.csv"]
