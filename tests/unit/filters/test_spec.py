@@ -98,3 +98,21 @@ def test_a_spec_s_parameters_reach_the_scenario_as_they_were_given() -> None:
         path, value = parse_set(item)
         assert path[:2] == ["denoiser", "params"]
         assert value == PARAMS[path[2]] and type(value) is type(PARAMS[path[2]])
+
+
+def test_compare_gives_a_list_valued_parameter_to_the_denoiser() -> None:
+    """``--denoisers`` with a list value: one configuration per spec, whose overrides load
+    and build the denoiser with that list (the compare path, without its simulation)."""
+    from filters.registry import make_denoiser
+    from sim.core.scenario import load_scenario
+    from sim.studies.compare import denoiser_configs
+    from tests.paths import DATA
+
+    text = "none,wavelet-causal:thresholds_dps=[0.1,0.05]:levels=2,lowpass:cutoff_hz=80"
+    configs = denoiser_configs(split_denoiser_specs(text))
+    assert list(configs) == ["none", "wavelet-causal:thresholds_dps=[0.1,0.05]:levels=2", "lowpass:cutoff_hz=80"]
+    scn = load_scenario(
+        DATA / "scenarios" / "minimal.yaml", configs["wavelet-causal:thresholds_dps=[0.1,0.05]:levels=2"]
+    )
+    den = make_denoiser(scn.denoiser, scn.control_hz)
+    assert den.params.thresholds_dps == [0.1, 0.05] and den.params.levels == 2
