@@ -128,7 +128,9 @@ class OutputConfig(StrictModel):
     """What a run writes."""
 
     recording: bool = Field(True, description="Write DIR/recording.rrd.")
-    record_seed_index: int = Field(0, ge=0, description="Which run of a batch is recorded.")
+    record_seed_index: int = Field(
+        0, ge=0, description="Which run of a batch is recorded (compare: below --seeds; run has one run)."
+    )
 
 
 class Scenario(StrictModel):

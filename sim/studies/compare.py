@@ -198,6 +198,13 @@ def run_configs(
     """
     sets = list(sets or [])
     scn0 = load_scenario(path, sets)
+    rec = scn0.output.record_seed_index
+    if scn0.output.recording and rec >= n_seeds:
+        raise ScenarioError(
+            path,
+            "output.record_seed_index",
+            f"{rec} is not a run of the batch: {n_seeds} seeds are runs 0 to {n_seeds - 1}",
+        )
     ref = reference if reference is not None else next(iter(configs))
     design_from = configs[ref] if design_from is None else design_from
 
