@@ -138,7 +138,9 @@ class Scenario(StrictModel):
 
     name: str = Field(description="Scenario name.")
     description: str = Field("", description="Free text.")
-    duration_s: Pos = Field(description="Simulated time, s.")
+    duration_s: Pos = Field(
+        description="Simulated time, s: the run is its whole control ticks, floor(duration_s * control_hz)."
+    )
     seed: int = Field(0, ge=0, description="Seed of the first run; run i of a batch uses seed + i.")
     physics_hz: Pos = Field(4000.0, description="Physics rate, Hz (MuJoCo timestep 1/physics_hz).")
     control_hz: Pos = Field(1000.0, description="Control rate, Hz; physics_hz / control_hz integer.")

@@ -56,6 +56,8 @@ def identify_denoiser(
     )
     path = built.file
     sets = [f"command.sines=[{sines}]", "command.steps=[]", f"duration_s={duration_s}", "output.recording=false"]
+    # no metrics are taken from this run: intervals that fit any duration_s, whatever the scenario's
+    sets += ["metrics.warmup_s=0", "metrics.window_s=0.5", f"metrics.exposure_s={min(scn.metrics.exposure_s, 0.5)!r}"]
     # the loop as built (its gains and blocks kept), run with the multisine command
     base = scn.model_dump(mode="json", exclude_unset=True)
     from sim.core.scenario import apply_overrides, validate
