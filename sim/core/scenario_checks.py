@@ -31,6 +31,7 @@ key, the value, the limit and why (docs/errors.md):
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from models.base.ticks import window_ticks
@@ -44,6 +45,7 @@ __all__ = [
     "MIN_EXPOSURE_TICKS",
     "RW_EXTRA_TICKS",
     "check_scenario",
+    "check_record_index",
     "min_duration_s",
 ]
 
@@ -79,6 +81,19 @@ def check_scenario(scn: Scenario, gyro: GyroConfig) -> None:
     _check_command(scn, gyro)
     _check_base_rate(scn)
     _check_gyro(scn, gyro)
+
+
+def check_record_index(scn: Scenario, n_runs: int, file: str | Path | None) -> None:
+    """Refuse ``output.record_seed_index`` outside a batch of ``n_runs`` runs when the
+    scenario writes a recording (the run recorded would not be the one asked for)."""
+    from models.base.errors import ScenarioError
+
+    i = scn.output.record_seed_index
+    if scn.output.recording and i >= n_runs:
+        runs = "run 0" if n_runs == 1 else f"runs 0 to {n_runs - 1}"
+        raise ScenarioError(
+            file, "output.record_seed_index", f"{i} is not a run of the batch: {n_runs} seed(s) are {runs}"
+        )
 
 
 # ------------------------------------------------------------------------------ metrics

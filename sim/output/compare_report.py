@@ -95,7 +95,7 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
     if cr.scenario.output.recording:
         from sim.output.recording import write_recording
 
-        i = min(cr.scenario.output.record_seed_index, len(cr.seeds) - 1)
+        i = cr.scenario.output.record_seed_index  # inside the batch (compare.run_configs checks)
         traces = {den: run.result.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}
         write_recording(out / "recording.rrd", traces)
 

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from sim import api
+from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
@@ -72,7 +73,9 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
     if out is not None:
         api.check_out_dir(out)  # before the simulation, not after it
-    run = api.simulate(api.resolve(path, sets), n_seeds, full_record=True)
+    built = api.resolve(path, sets)
+    check_record_index(built.scenario, n_seeds, path)  # before the simulation
+    run = api.simulate(built, n_seeds, full_record=True)
     scn = run.scenario
     out = Path(out) if out is not None else Path("out") / scn.name
     api.write(run, out)

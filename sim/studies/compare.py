@@ -30,6 +30,7 @@ from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
 from sim.core.scenario import Scenario, load_scenario, parse_set
+from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES
 from sim.studies.stats import mean_ci
 
@@ -198,13 +199,7 @@ def run_configs(
     """
     sets = list(sets or [])
     scn0 = load_scenario(path, sets)
-    rec = scn0.output.record_seed_index
-    if scn0.output.recording and rec >= n_seeds:
-        raise ScenarioError(
-            path,
-            "output.record_seed_index",
-            f"{rec} is not a run of the batch: {n_seeds} seeds are runs 0 to {n_seeds - 1}",
-        )
+    check_record_index(scn0, n_seeds, path)
     ref = reference if reference is not None else next(iter(configs))
     design_from = configs[ref] if design_from is None else design_from
 

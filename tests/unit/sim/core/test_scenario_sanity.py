@@ -16,7 +16,13 @@ from models.base.errors import ScenarioError
 from models.gyro import GyroConfig, list_presets, resolve_gyro
 from sim.core.metrics import axis_metrics
 from sim.core.scenario import load_scenario
-from sim.core.scenario_checks import MIN_EXPOSURE_TICKS, MIN_WINDOW_TICKS, RW_EXTRA_TICKS, min_duration_s
+from sim.core.scenario_checks import (
+    MIN_EXPOSURE_TICKS,
+    MIN_WINDOW_TICKS,
+    RW_EXTRA_TICKS,
+    check_record_index,
+    min_duration_s,
+)
 from tests.paths import DATA, ROOT
 
 MINIMAL = DATA / "scenarios" / "minimal.yaml"
@@ -308,3 +314,20 @@ def test_every_gyro_preset_passes(preset: str) -> None:
     if fs is not None and fs != fo:
         sets[2] = f"physics_hz={4 * math.lcm(int(round(fo)), int(round(g.noise.sample_hz)))}"
     load_scenario(MINIMAL, sets)
+
+
+def test_recorded_run_outside_the_batch_is_refused_before_running(tmp_path) -> None:
+    """``output.record_seed_index`` names a run of the batch (``run --seeds``, ``compare
+    --seeds``); outside it the recording would silently show another run."""
+    from sim.output.run_report import run_and_write
+    from sim.studies.compare import run_compare
+
+    with pytest.raises(ScenarioError, match=r"2 is not a run of the batch: 2 seed\(s\) are runs 0 to 1") as err:
+        run_compare(MINIMAL, ["none"], 2, ["output.record_seed_index=2"])
+    assert err.value.key == "output.record_seed_index" and err.value.file == str(MINIMAL)
+    out = tmp_path / "out"
+    with pytest.raises(ScenarioError, match=r"1 is not a run of the batch: 1 seed\(s\) are run 0"):
+        run_and_write(MINIMAL, ["output.record_seed_index=1"], out, 1)
+    assert not out.exists()
+    quiet = load_scenario(MINIMAL, ["output.record_seed_index=5", "output.recording=false"])
+    check_record_index(quiet, 1, MINIMAL)  # nothing recorded: the index does not matter
