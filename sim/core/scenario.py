@@ -129,7 +129,7 @@ class OutputConfig(StrictModel):
 
     recording: bool = Field(True, description="Write DIR/recording.rrd.")
     record_seed_index: int = Field(
-        0, ge=0, description="Which run of a batch is recorded (compare: below --seeds; run has one run)."
+        0, ge=0, description="Which run of a batch is recorded; below the number of seeds (run/compare --seeds)."
     )
 
 
