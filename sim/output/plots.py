@@ -11,24 +11,30 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.signal  # noqa: E402
 
+from models.base.ticks import window_ticks  # noqa: E402
 from sim.core.metrics import los_error_rad  # noqa: E402
 from sim.core.trace import AXES  # noqa: E402
 
-__all__ = ["plot_psd", "plot_boxes"]
+__all__ = ["MIN_PSD_SAMPLES", "plot_psd", "plot_boxes"]
+
+#: Fewest samples after the warm-up for a Welch PSD worth plotting.
+MIN_PSD_SAMPLES: int = 64
 
 
 def plot_psd(cr, path: Path) -> None:
     """Welch PSD of the LOS error (after warm-up), averaged over the seeds, per denoiser."""
     fig, axs = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     scn = cr.scenario
+    skipped: list[str] = []
     fs = scn.control_hz
     for den, run in cr.runs.items():
         res = run.result
         n = res.n_done
         los = los_error_rad(res.quat[:n], res.cmd[:n], fs) * 1e6
-        k0 = int(scn.metrics.warmup_s * fs)
+        k0 = window_ticks(scn.metrics.warmup_s, fs)  # where the metrics start
         ok = res.status < 0
-        if not ok.any() or n - k0 < 64:
+        if not ok.any() or n - k0 < MIN_PSD_SAMPLES:
+            skipped.append(den)
             continue
         f, p = scipy.signal.welch(los[k0:, ok], fs=fs, nperseg=min(4096, n - k0), axis=0, detrend="linear")
         p = p.mean(axis=1)
@@ -38,6 +44,9 @@ def plot_psd(cr, path: Path) -> None:
         axs[a].set_title(f"LOS error PSD, {axis}")
         axs[a].set_xlabel("frequency, Hz")
         axs[a].grid(True, which="both", alpha=0.3)
+    if skipped:  # said on the plot, not left as an empty axis
+        why = f"no PSD for {', '.join(skipped)}: every run diverged, or under {MIN_PSD_SAMPLES} samples after warm-up"
+        fig.text(0.5, 0.01, why, ha="center", fontsize=8, color="tab:red")
     axs[0].set_ylabel("µrad²/Hz")
     axs[1].legend(fontsize=8)
     fig.tight_layout()
