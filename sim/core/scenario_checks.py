@@ -3,7 +3,7 @@
 :func:`check_scenario` runs from :class:`sim.core.scenario.Scenario`'s model validator,
 after the rate checks, on the gyro section merged with its preset.  Each check refuses
 one kind of silent nonsense with a :class:`sim.core.scenario.KeyedValueError` naming the
-key, the value, the limit and why (docs/errors.md):
+key, the value, the limit and why (the CLI prints it as one line, exit code 2):
 
 * **metrics** (counted in whole control ticks, ``round(seconds * control_hz)``,
   :func:`models.base.ticks.window_ticks`): a jitter window of at least
@@ -26,6 +26,9 @@ key, the value, the limit and why (docs/errors.md):
 * **the gyro**: a quantum below the full scale, a bias inside it, a scale factor gain in
   ``(0, 2)``, a misalignment below 90 degrees, a start-up calibration of at least one
   gyro sample.
+
+:func:`check_record_index` is the one check that needs the batch (``run``/``compare``
+``--seeds``): the recorded run must be one of it.
 """
 
 from __future__ import annotations
@@ -70,7 +73,7 @@ def _preset(scn: Scenario, key: str) -> str:
 
 
 def _s(x: float) -> str:
-    """A duration or frequency in the shortest form that reads back as the same number."""
+    """A number for a message: up to ten significant digits, no trailing zeros."""
     return f"{x:.10g}"
 
 
