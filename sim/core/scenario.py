@@ -30,6 +30,7 @@ from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
 from models.motor import MotorConfig
+from sim.core.scenario_checks import check_scenario
 
 __all__ = [
     "Scenario",
@@ -80,8 +81,11 @@ class CommandStep(StrictModel):
     """A step of the rate command."""
 
     axis: Axis = Field(description="Axis commanded (payload frame: azimuth = cross-elevation).")
-    start_s: NonNeg = Field(description="Time of the step, s.")
-    amplitude_dps: float = Field(description="Step size, deg/s.")
+    start_s: NonNeg = Field(description="Time of the step, s; within the run.")
+    amplitude_dps: float = Field(
+        description="Step size, deg/s; the command's peak on an axis stays within gyro.range_dps and "
+        "metrics.divergence_rate_dps."
+    )
 
 
 class CommandSine(StrictModel):
@@ -89,9 +93,9 @@ class CommandSine(StrictModel):
 
     axis: Axis = Field(description="Axis commanded.")
     amplitude_dps: NonNeg = Field(description="Amplitude, deg/s.")
-    frequency_hz: Pos = Field(description="Frequency, Hz.")
+    frequency_hz: Pos = Field(description="Frequency, Hz; below control_hz / 2.")
     phase_deg: float = Field(0.0, description="Phase, deg.")
-    start_s: NonNeg = Field(0.0, description="Start time, s.")
+    start_s: NonNeg = Field(0.0, description="Start time, s; within the run.")
 
 
 class CommandConfig(StrictModel):
@@ -104,13 +108,21 @@ class CommandConfig(StrictModel):
 class MetricsConfig(StrictModel):
     """How the LOS metrics are computed."""
 
-    warmup_s: NonNeg = Field(1.0, description="Time discarded at the start, s.")
+    warmup_s: NonNeg = Field(
+        1.0,
+        description="Time discarded at the start, s (whole control ticks); the rest of the run must "
+        "hold one window plus 2 ticks.",
+    )
     window_s: Pos = Field(
         1.0,
         description="Window of the jitter (each window's own least-squares line removed) "
-        "and the lag of the LOS random walk, s.",
+        "and the lag of the LOS random walk, s; whole control ticks (rounded), at least 3.",
     )
-    exposure_s: Pos = Field(0.01, description="Camera exposure for the exposure jitter, s.")
+    exposure_s: Pos = Field(
+        0.01,
+        description="Camera exposure for the exposure jitter, s; whole control ticks (rounded), "
+        "at least 2, at most window_s.",
+    )
     divergence_rate_dps: Pos = Field(
         5000.0, description="A true payload rate beyond this ends the run as diverged, deg/s."
     )
@@ -120,7 +132,9 @@ class OutputConfig(StrictModel):
     """What a run writes."""
 
     recording: bool = Field(True, description="Write DIR/recording.rrd.")
-    record_seed_index: int = Field(0, ge=0, description="Which run of a batch is recorded.")
+    record_seed_index: int = Field(
+        0, ge=0, description="Which run of a batch is recorded; below the number of seeds (run/compare --seeds)."
+    )
 
 
 class Scenario(StrictModel):
@@ -128,7 +142,9 @@ class Scenario(StrictModel):
 
     name: str = Field(description="Scenario name.")
     description: str = Field("", description="Free text.")
-    duration_s: Pos = Field(description="Simulated time, s.")
+    duration_s: Pos = Field(
+        description="Simulated time, s: the run is its whole control ticks, floor(duration_s * control_hz)."
+    )
     seed: int = Field(0, ge=0, description="Seed of the first run; run i of a batch uses seed + i.")
     physics_hz: Pos = Field(4000.0, description="Physics rate, Hz (MuJoCo timestep 1/physics_hz).")
     control_hz: Pos = Field(1000.0, description="Control rate, Hz; physics_hz / control_hz integer.")
@@ -187,8 +203,7 @@ class Scenario(StrictModel):
                 "gyro.noise.sample_hz",
                 f"{sample_hz:g} Hz{_from_preset(self.gyro, 'noise')} must divide physics_hz ({fp:g})",
             )
-        if self.duration_s <= self.metrics.warmup_s + self.metrics.window_s:
-            raise KeyedValueError("duration_s", "must exceed metrics.warmup_s + metrics.window_s")
+        check_scenario(self, gyro)  # metrics windows, Nyquist, command, gyro sanity
         return self
 
     @property
