@@ -191,6 +191,7 @@ def sweep(
     address: Annotated[str | None, typer.Option("--address", help="Ray cluster address.")] = None,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Local worker processes.")] = 2,
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
+    fresh: Annotated[bool, typer.Option("--fresh", help="Rerun every point, even those already stored.")] = False,
 ) -> None:
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
     from rich.console import Console
@@ -205,7 +206,13 @@ def sweep(
         dest = out if out is not None else Path("out") / cfg.name
         console = Console()
         cfg, rows = run_sweep(
-            sweep_file, dest, executor, address, workers, progress=lambda k, n: console.print(f"point {k}/{n} done")
+            sweep_file,
+            dest,
+            executor,
+            address,
+            workers,
+            progress=lambda k, n: console.print(f"point {k}/{n} done"),
+            fresh=fresh,
         )
     except ScenarioError as exc:
         _fail(exc.one_line())

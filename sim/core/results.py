@@ -127,8 +127,9 @@ def _no_base(scn) -> bool:
     )
 
 
-def run_metrics(res: SimResult) -> list[dict]:
-    """metrics.json content for every run of ``res`` (status, per-axis metrics)."""
+def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
+    """metrics.json content for every run of ``res`` (status, per-axis metrics; with
+    ``predict=False`` without the linear model's predictions, which a sweep does not use)."""
     scn = res.built.scenario
     n = res.n_done
     los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
@@ -145,7 +146,7 @@ def run_metrics(res: SimResult) -> list[dict]:
             mt.window_s,
             mt.exposure_s,
         )
-    pred = predictions(res)
+    pred = predictions(res) if predict else {axis: {} for axis in AXES}
     out = []
     for i, seed in enumerate(res.seeds):
         if res.status[i] >= 0:

@@ -3,48 +3,59 @@
 A sweep file::
 
     scenario: ../scenarios/quickstart.yaml     # relative to the sweep file
-    name: noise_vs_bandwidth
+    name: noise_vs_bandwidth                  # letters, digits, . _ -; default out/<name>
     set: [duration_s=5]                       # applied to every point
     grid:                                     # the product of these values
       gyro.noise.noise_density_dps_rthz: [0.02, 0.05]
       controller.closed_loop.natural_hz: [15, 25]
     denoisers: [none, lowpass]
     seeds: 4
-    store: points.csv                         # default <out>/points.csv
+    store: points.jsonl                       # default <out>/points.jsonl
 
-A point is one grid cell with one denoiser; it runs its seeds as one batch and yields one
-row per axis (seed means of every metric).  Rows are appended to the store (CSV) as soon as
-their point finishes, each point's rows in one ``write`` + ``fsync``; a point is done when
-its rows are in the store, so a sweep killed at any instant (even SIGKILL, even mid-write:
-a torn last line is dropped on restart) resumes without losing or repeating a point.
+A point is one grid cell with one denoiser: the scenario file, its denoiser replaced by
+the spec (name and parameters), then ``set``, then the cell's values; it runs its seeds as
+one batch.  Its id hashes everything that determines its result
+(:mod:`sim.studies.sweep_identity`); its result is one record of the store
+(:mod:`sim.studies.sweep_store`), written whole when the point finishes.  A point is done
+when the store holds a valid record with its id: a sweep killed at any instant resumes
+with every point exactly once, and a changed scenario, preset, file, seed count, duration
+or losim version reruns the points it changes (records of other configurations stay in the
+store, unused).  ``fresh=True`` (``--fresh``) drops this sweep's records and reruns all.
 
-Executors: ``local`` (a process pool on this machine) or ``ray`` (``ray.remote`` tasks on
-the cluster at ``--address``, or a local one when none is given).
+Before anything is written the whole sweep is checked: the file, every point's scenario
+(schema, presets, files, denoiser, blocks), and then, in the workers, each point still to
+run is resolved (gain design included) and its base motion checked; the resolved points
+are what the workers then simulate.  A sweep refused at any of these steps exits with one
+line and leaves no output folder and no store.
+
+Executors: ``local`` (a process pool of this machine; the workers die with the sweep) or
+``ray`` (``ray.remote`` tasks on the cluster at ``--address``, or a local one when none is
+given, shut down when the sweep ends).
 """
 
 from __future__ import annotations
 
-import csv
-import hashlib
-import io
-import itertools
-import json
+import math
 import os
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from contextlib import nullcontext
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, field_validator
 
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
+from sim.core.lifecycle import die_with_parent, fault_point
 from sim.core.trace import AXES
+from sim.studies.sweep_identity import code_fingerprint, identity_id, point_identity, summary
+from sim.studies.sweep_store import Store, check_store, probe_lock, read_store
 
-__all__ = ["SweepConfig", "load_sweep", "points", "run_point", "run_sweep", "read_store"]
+__all__ = ["SweepConfig", "Point", "load_sweep", "plan", "prepare_point", "run_point", "run_sweep", "read_store"]
 
 ROW_METRICS = (
     "jitter_rms_urad",
@@ -54,21 +65,39 @@ ROW_METRICS = (
     "drift_urad_per_s",
     "rate_error_rms_dps",
 )
-FIELDS = ["point_id", "denoiser", "overrides", "axis", "n_ok", "n_seeds"] + [
-    f"{m}_{s}" for m in ROW_METRICS for s in ("mean", "ci95")
-]
+#: Most points a sweep may have (each is checked before the sweep starts, ~0.05 s each).
+MAX_POINTS = 10_000
+_NAME = r"^[A-Za-z0-9_][A-Za-z0-9._-]{0,99}$"
 
 
 class SweepConfig(StrictModel):
     """A sweep file."""
 
     scenario: str = Field(description="Scenario YAML, relative to the sweep file.")
-    name: str = Field("sweep", description="Name of the sweep.")
+    name: str = Field("sweep", pattern=_NAME, description="Name of the sweep (the default folder out/<name>).")
     set: list[str] = Field(default_factory=list, description="--set overrides for every point.")
     grid: dict[str, list[Any]] = Field(description="Dotted key -> values; the sweep is their product.")
     denoisers: list[str] = Field(default_factory=lambda: ["none"], description="Denoisers per grid cell.")
     seeds: int = Field(4, ge=1, description="Seeds per point (common random numbers across points).")
-    store: str | None = Field(None, description="CSV store of the results (default <out>/points.csv).")
+    store: str | None = Field(None, description="Store of the results (default <out>/points.jsonl).")
+
+    @field_validator("grid")
+    @classmethod
+    def _keys(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for k in v:
+            if not k or any(not p.strip() for p in k.split(".")) or "=" in k:
+                raise ValueError(f"'{k}' is not a dotted scenario key (like controller.closed_loop.natural_hz)")
+        return v
+
+
+def _yaml_value(v: Any) -> str:
+    """``v`` as one line of YAML that reads back as ``v`` (``1e-05`` stays a float)."""
+    text = yaml.safe_dump(v, default_flow_style=True, width=2**31 - 1, allow_unicode=True)
+    return text.removesuffix("\n...\n").strip()
+
+
+def _canon(v: Any) -> str:
+    return yaml.safe_dump(v, default_flow_style=True, sort_keys=True, width=2**31 - 1)
 
 
 def load_sweep(path: Path) -> SweepConfig:
@@ -83,137 +112,284 @@ def load_sweep(path: Path) -> SweepConfig:
         cfg = SweepConfig.model_validate(data)
     except ValidationError as exc:
         e = exc.errors(include_url=False)[0]
-        raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), e["msg"]) from None
+        msg = e["msg"]
+        if e["type"] == "string_pattern_mismatch":
+            msg = "must be 1-100 letters, digits, '.', '_' or '-' (not starting with '.' or '-')"
+        raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), msg.removeprefix("Value error, ")) from None
     if not cfg.grid or any(not v for v in cfg.grid.values()):
         raise ScenarioError(path, "grid", "needs at least one key with a non-empty list of values")
+    keys = list(cfg.grid)
+    for k in keys:
+        for other in keys:
+            if other != k and k.startswith(other + "."):
+                raise ScenarioError(path, f"grid.{k}", f"overlaps the grid key {other} (set one or the other)")
+        seen: dict[str, int] = {}
+        for i, v in enumerate(cfg.grid[k]):
+            if (j := seen.setdefault(_canon(v), i)) != i:
+                raise ScenarioError(path, f"grid.{k}.{i}", f"the value {_yaml_value(v)} is given twice (also at {j})")
+    if not cfg.denoisers:
+        raise ScenarioError(path, "denoisers", "needs at least one denoiser (none for no denoiser)")
+    specs: dict[str, int] = {}
     for i, spec in enumerate(cfg.denoisers):
         try:
-            parse_denoiser_spec(spec)
+            name, params = parse_denoiser_spec(spec)
         except SpecError as exc:
             raise ScenarioError(path, f"denoisers.{i}", str(exc)) from None
+        if (j := specs.setdefault(_canon([name, params]), i)) != i:
+            raise ScenarioError(path, f"denoisers.{i}", f"'{spec}' is given twice (also denoisers.{j})")
+    n = math.prod(len(v) for v in cfg.grid.values()) * len(cfg.denoisers)
+    if n > MAX_POINTS:
+        raise ScenarioError(path, "grid", f"{n} points (grid x denoisers) is more than the limit of {MAX_POINTS}")
     return cfg
 
 
 @dataclass(frozen=True)
 class Point:
-    """One grid cell with one denoiser."""
+    """One grid cell with one denoiser, and its identity."""
 
-    overrides: tuple[str, ...]
-    denoiser: str
+    index: int
+    cell: tuple[int, ...]  # the index of each grid key's value
+    overrides: tuple[str, ...]  # the cell as key=value
+    denoiser: str  # the spec as the sweep file writes it
+    den_index: int
+    sets: tuple[str, ...]  # every override of the scenario file, in order
+    point_id: str
+    identity: dict = field(compare=False, repr=False)
 
     @property
-    def point_id(self) -> str:
-        """Stable id of the point (hash of its overrides and denoiser)."""
-        key = json.dumps([list(self.overrides), self.denoiser])
-        return hashlib.sha1(key.encode()).hexdigest()[:12]
+    def label(self) -> str:
+        """The point in words (its grid values and denoiser)."""
+        return ", ".join(self.overrides) + f", denoiser {self.denoiser}"
 
 
-def _fmt(v: Any) -> str:
-    return json.dumps(v) if isinstance(v, (list, dict)) else str(v)
+@dataclass(frozen=True)
+class Job:
+    """What a worker needs for one point (picklable)."""
+
+    scenario: str
+    sets: tuple[str, ...]
+    n_seeds: int
+    point_id: str
+    code: dict
+    denoiser: str
+    overrides: tuple[str, ...]
 
 
-def points(cfg: SweepConfig) -> list[Point]:
-    """Every point of the sweep, grid-major then denoiser."""
+def _related(a: str, b: str) -> bool:
+    return bool(a) and (a == b or a.startswith(b + ".") or b.startswith(a + "."))
+
+
+def _sweep_error(exc: ScenarioError, sweep: Path, scenario: Path, cfg: SweepConfig, pt: Point) -> ScenarioError:
+    """A point's error, named after the sweep key that caused it where one did."""
+    key, msg = exc.key, exc.message
+    if Path(exc.file) == scenario:
+        for i, k in enumerate(cfg.grid):
+            if _related(key, k):
+                where = "" if key == k else f"{key}: "
+                return ScenarioError(sweep, f"grid.{k}", f"value {pt.overrides[i].split('=', 1)[1]}: {where}{msg}")
+        if _related(key, "denoiser"):
+            return ScenarioError(sweep, f"denoisers.{pt.den_index}", f"'{pt.denoiser}': {key}: {msg}")
+        for i, s in enumerate(cfg.set):
+            if _related(key, s.split("=", 1)[0].strip()):
+                return ScenarioError(sweep, f"set.{i}", f"{s}: {msg}")
+    return ScenarioError(exc.file, key, f"{msg} (sweep {sweep}, point {pt.label})")
+
+
+def _point_sets(cfg: SweepConfig, spec: str, overrides: tuple[str, ...]) -> tuple[str, ...]:
+    name, params = parse_denoiser_spec(spec)
+    den = [f"denoiser.name={_yaml_value(name)}", "denoiser.params={}", *spec_overrides(params)]
+    return (*den, *cfg.set, *overrides, "output.recording=false")
+
+
+def plan(path: Path, code: dict | None = None) -> tuple[SweepConfig, Path, list[Point]]:
+    """The sweep's config, scenario file and points (grid-major, then denoiser), each
+    point's scenario validated and its identity computed.
+
+    Raises
+    ------
+    ScenarioError
+        The sweep file, the scenario or a point is invalid, or two points would be the same.
+    """
+    import itertools
+
+    from sim.core.scenario import load_scenario
+
+    path = Path(path)
+    cfg = load_sweep(path)
+    scenario = (path.parent / cfg.scenario).resolve()
+    if not scenario.is_file():
+        raise ScenarioError(path, "scenario", f"no such scenario file: {scenario}")
+    code = code_fingerprint() if code is None else code
     keys = list(cfg.grid)
-    out = []
-    for combo in itertools.product(*(cfg.grid[k] for k in keys)):
-        ov = tuple(f"{k}={_fmt(v)}" for k, v in zip(keys, combo, strict=True))
-        for d in cfg.denoisers:
-            out.append(Point(ov, d))
-    return out
+    digests: dict = {}
+    pts: list[Point] = []
+    seen: dict[str, Point] = {}
+    for cell in itertools.product(*(range(len(cfg.grid[k])) for k in keys)):
+        ov = tuple(f"{k}={_yaml_value(cfg.grid[k][i])}" for k, i in zip(keys, cell, strict=True))
+        for j, spec in enumerate(cfg.denoisers):
+            sets = _point_sets(cfg, spec, ov)
+            pt = Point(len(pts), cell, ov, spec, j, sets, "", {})
+            try:
+                scn = load_scenario(scenario, list(sets))
+                ident = point_identity(scn, scenario, cfg.seeds, code, digests)
+            except ScenarioError as exc:
+                raise _sweep_error(exc, path, scenario, cfg, pt) from None
+            pt = Point(pt.index, cell, ov, spec, j, sets, identity_id(ident), ident)
+            if (other := seen.setdefault(pt.point_id, pt)) is not pt:
+                raise _duplicate(path, keys, other, pt)
+            pts.append(pt)
+    return cfg, scenario, pts
 
 
-def run_point(scenario: str, fixed: list[str], point: Point, n_seeds: int) -> list[dict]:
-    """Run one point (a batch of seeds) and return its rows (one per axis)."""
+def _duplicate(path: Path, keys: list[str], a: Point, b: Point) -> ScenarioError:
+    """Two points with one identity: name the sweep key that makes them so."""
+    if a.cell == b.cell:
+        return ScenarioError(
+            path,
+            f"denoisers.{b.den_index}",
+            f"'{b.denoiser}' is the same denoiser as '{a.denoiser}' (denoisers.{a.den_index}) once its "
+            "parameters are completed from their defaults: each point would run twice",
+        )
+    diff = [i for i, (x, y) in enumerate(zip(a.cell, b.cell, strict=True)) if x != y]
+    if len(diff) == 1 and a.den_index == b.den_index:
+        k = keys[diff[0]]
+        va, vb = a.overrides[diff[0]].split("=", 1)[1], b.overrides[diff[0]].split("=", 1)[1]
+        return ScenarioError(path, f"grid.{k}", f"the values {va} and {vb} give the same scenario once validated")
+    return ScenarioError(path, "grid", f"the points ({a.label}) and ({b.label}) are the same simulation")
+
+
+# ----------------------------------------------------------------------------- workers
+def _check_identity(job: Job):
+    """The point's scenario, loaded again here; refused if any of its files changed since
+    the sweep was planned (the record would carry a wrong identity)."""
+    from sim.core.scenario import load_scenario
+
+    scn = load_scenario(job.scenario, list(job.sets))
+    ident = point_identity(scn, Path(job.scenario), job.n_seeds, job.code)
+    if identity_id(ident) != job.point_id:
+        raise ScenarioError(
+            job.scenario,
+            "",
+            "the scenario or a file it loads (preset, MJCF, CSV) changed while the sweep ran; run the sweep again",
+        )
+    return scn, ident
+
+
+def prepare_point(job: Job) -> Any:
+    """Resolve one point (gain design included) and check its base motion; return the
+    :class:`sim.core.resolve.Resolved`, or the :class:`ScenarioError` that refuses it."""
+    from models.base_motion import base_motion
     from sim.core.resolve import resolve
+
+    try:
+        scn, _ = _check_identity(job)
+        built = resolve(scn, job.scenario)
+        base_motion(scn.disturbance, [scn.seed], scn.n_ticks, scn.control_hz, Path(job.scenario).parent, job.scenario)
+    except ScenarioError as exc:
+        return exc
+    return built
+
+
+def run_point(job: Job, built: Any) -> dict | ScenarioError:
+    """Run one resolved point (a batch of seeds); return its record (or the refusal)."""
     from sim.core.results import run_metrics
     from sim.core.runner import simulate
-    from sim.core.scenario import load_scenario
     from sim.studies.stats import mean_ci
 
-    name, params = parse_denoiser_spec(point.denoiser)
-    sets = fixed + list(point.overrides) + [f"denoiser.name={name}"] + spec_overrides(params)
-    sets.append("output.recording=false")
-    scn = load_scenario(scenario, sets)
-    built = resolve(scn, scenario)
-    res = simulate(built, [scn.seed + i for i in range(n_seeds)])
-    mets = run_metrics(res)
-    rows = []
-    for axis in AXES:
-        row = {
-            "point_id": point.point_id,
-            "denoiser": point.denoiser,
-            "overrides": json.dumps(list(point.overrides)),
-            "axis": axis,
-            "n_seeds": n_seeds,
-        }
-        ok = [m for m in mets if m["status"] == "ok"]
-        row["n_ok"] = len(ok)
-        for met in ROW_METRICS:
-            v = np.array([m["axes"][axis][met] for m in ok], float)
-            if met == "drift_urad_per_s":  # random sign: its RMS
-                mean, half = (float(np.sqrt(np.mean(v**2))) if v.size else np.nan), np.nan
-            else:
-                mean, half = mean_ci(v) if v.size else (np.nan, np.nan)
-            row[f"{met}_mean"] = float(mean)
-            row[f"{met}_ci95"] = float(half)
-        rows.append(row)
-    return rows
-
-
-def read_store(path: Path) -> list[dict]:
-    """Rows of the store; a torn last line (a kill mid-write) is dropped and the file
-    truncated to its last complete line."""
-    if not path.exists():
-        return []
-    raw = path.read_bytes()
-    if raw and not raw.endswith(b"\n"):
-        raw = raw[: raw.rfind(b"\n") + 1]
-        with open(path, "r+b") as fh:
-            fh.truncate(len(raw))
-    rows = list(csv.DictReader(io.StringIO(raw.decode())))
-    return [r for r in rows if r.get(FIELDS[-1]) not in (None, "")]
-
-
-def _append(path: Path, rows: list[dict]) -> None:
-    new = not path.exists() or path.stat().st_size == 0
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
-    if new:
-        w.writeheader()
-    w.writerows(rows)
-    with open(path, "a") as fh:
-        fh.write(buf.getvalue())
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def _local(todo: list[Point], scenario: str, fixed: list[str], seeds: int, workers: int) -> Iterator[list[dict]]:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    # spawn, not fork: MuJoCo's batch thread pool and numba do not survive a fork
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-        futs = [ex.submit(run_point, scenario, fixed, p, seeds) for p in todo]
-        for f in as_completed(futs):
-            yield f.result()
-
-
-def _ray(todo: list[Point], scenario: str, fixed: list[str], seeds: int, address: str | None) -> Iterator[list[dict]]:
-    import ray
-
-    started = False
-    if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-        started = True
     try:
-        task = ray.remote(run_point)
-        pending = [task.remote(scenario, fixed, p, seeds) for p in todo]
+        scn, ident = _check_identity(job)
+        mets = run_metrics(simulate(built, [scn.seed + i for i in range(job.n_seeds)]), predict=False)
+    except ScenarioError as exc:
+        return exc
+    ok = [m for m in mets if m["status"] == "ok"]
+    axes: dict[str, dict] = {}
+    for axis in AXES:
+        axes[axis] = {}
+        for met in ROW_METRICS:
+            v = np.array([m["axes"][axis].get(met, np.nan) for m in ok], float)
+            if not v.size:
+                mean = half = math.nan
+            elif met == "drift_urad_per_s":  # random sign: its RMS
+                mean, half = float(np.sqrt(np.mean(v**2))), math.nan
+            else:
+                mean, half = (float(x) for x in mean_ci(v))
+            axes[axis][met] = {"mean": mean, "ci95": half}
+    return {
+        "point_id": job.point_id,
+        "status": "ok" if len(ok) == len(mets) else "diverged",
+        "n_seeds": job.n_seeds,
+        "n_ok": len(ok),
+        "diverged": [{k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] != "ok"],
+        "axes": axes,
+        "denoiser": job.denoiser,
+        "overrides": list(job.overrides),
+        "identity": summary(ident),
+    }
+
+
+class _Local:
+    """A spawn process pool whose workers die with this process."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def __enter__(self) -> _Local:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        # spawn, not fork: MuJoCo's batch thread pool and numba do not survive a fork
+        self.ex = ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=die_with_parent,
+            initargs=(os.getpid(),),
+        )
+        return self
+
+    def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
+        from concurrent.futures import as_completed
+
+        futs = {self.ex.submit(fn, *a): i for i, a in enumerate(args)}
+        for f in as_completed(futs):
+            yield futs[f], f.result()
+
+    def __exit__(self, exc_type, *exc: object) -> None:
+        if exc_type is not None:  # aborted: do not wait for the points still running
+            for p in list(getattr(self.ex, "_processes", {}).values()):
+                p.kill()
+        self.ex.shutdown(wait=True, cancel_futures=True)
+
+
+class _Ray:
+    """Ray tasks on the cluster at ``address`` (a local cluster, started and stopped here,
+    when none is given and Ray is not initialised yet)."""
+
+    def __init__(self, address: str | None) -> None:
+        self.address = address
+        self.started = False
+
+    def __enter__(self) -> _Ray:
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
+            self.started = True
+        return self
+
+    def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
+        import ray
+
+        task = ray.remote(fn)
+        refs = {task.remote(*a): i for i, a in enumerate(args)}
+        pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
-    finally:
-        if started:
+            yield refs[done[0]], ray.get(done[0])
+
+    def __exit__(self, *exc: object) -> None:
+        if self.started:
+            import ray
+
             ray.shutdown()
 
 
@@ -223,27 +399,58 @@ def run_sweep(
     executor: str = "local",
     address: str | None = None,
     workers: int = 2,
-    progress=None,
+    progress: Callable[[int, int], None] | None = None,
+    fresh: bool = False,
 ) -> tuple[SweepConfig, list[dict]]:
-    """Run (or resume) the sweep; return its config and every row of the store."""
-    cfg = load_sweep(path)
-    scenario = str((path.parent / cfg.scenario).resolve())
-    out.mkdir(parents=True, exist_ok=True)
-    store = (path.parent / cfg.store).resolve() if cfg.store else out / "points.csv"
-    # validate the scenario and one point before spawning anything
-    from sim.core.scenario import load_scenario
+    """Run (or resume) the sweep; return its config and the results of its points.
 
-    load_scenario(scenario, cfg.set)
-    pts = points(cfg)
-    done = {r["point_id"] for r in read_store(store)}
-    todo = [p for p in pts if p.point_id not in done]
-    it = (
-        _local(todo, scenario, cfg.set, cfg.seeds, workers)
-        if executor == "local"
-        else _ray(todo, scenario, cfg.set, cfg.seeds, address)
-    )
-    for k, rows in enumerate(it, start=1):
-        _append(store, rows)
-        if progress:
-            progress(len(done) + k, len(pts))
-    return cfg, read_store(store)
+    Each result is the point's stored record with, from this sweep file, ``cell`` (the
+    index of each grid key's value), ``denoiser`` and ``overrides``; in point order, only
+    the points of this configuration.
+    """
+    path = Path(path)
+    code = code_fingerprint()
+    cfg, scenario, pts = plan(path, code)
+    store_path = (path.parent / cfg.store).resolve() if cfg.store else Path(out) / "points.jsonl"
+    check_store(store_path, path)
+    probe_lock(store_path)
+    stored = {} if fresh else read_store(store_path)
+    todo = [p for p in pts if p.point_id not in stored]
+    jobs = {p.point_id: Job(str(scenario), p.sets, cfg.seeds, p.point_id, code, p.denoiser, p.overrides) for p in todo}
+    ex = _Local(max(1, min(workers, len(todo)))) if executor == "local" else _Ray(address)
+    with ex if todo else nullcontext():
+        built: dict[str, Any] = {}
+        refusals: dict[int, ScenarioError] = {}
+        if todo:
+            for i, res in ex.imap(prepare_point, [(jobs[p.point_id],) for p in todo]):
+                if isinstance(res, ScenarioError):
+                    refusals[todo[i].index] = _sweep_error(res, path, scenario, cfg, todo[i])
+                else:
+                    built[todo[i].point_id] = res
+        if refusals:
+            raise refusals[min(refusals)]
+        fault_point("sweep:validated")
+        Path(out).mkdir(parents=True, exist_ok=True)
+        with Store(store_path) as st:
+            fault_point("sweep:store-opened")
+            if fresh:
+                st.forget({p.point_id for p in pts})
+            records, _ = st.records()
+            todo = [p for p in todo if p.point_id not in records]  # another sweep may have run some
+            n_done = len(pts) - len(todo)
+            if todo:
+                for i, rec in ex.imap(run_point, [(jobs[p.point_id], built.pop(p.point_id)) for p in todo]):
+                    if isinstance(rec, ScenarioError):
+                        raise _sweep_error(rec, path, scenario, cfg, todo[i])
+                    st.append(rec)
+                    records[rec["point_id"]] = rec
+                    fault_point("sweep:point-written")
+                    n_done += 1
+                    if progress:
+                        progress(n_done, len(pts))
+    results = []
+    for p in pts:
+        rec = records.get(p.point_id)
+        if rec is not None:
+            results.append({**rec, "cell": p.cell, "denoiser": p.denoiser, "overrides": list(p.overrides)})
+    return cfg, results
