@@ -232,6 +232,7 @@ def plan(path: Path, code: dict | None = None) -> tuple[SweepConfig, Path, list[
             try:
                 scn = load_scenario(scenario, list(sets))
                 ident = point_identity(scn, scenario, cfg.seeds, code, digests)
+                _check_denoiser(scn, scenario)
             except ScenarioError as exc:
                 raise _sweep_error(exc, path, scenario, cfg, pt) from None
             pt = Point(pt.index, cell, ov, spec, j, sets, identity_id(ident), ident)
@@ -241,14 +242,27 @@ def plan(path: Path, code: dict | None = None) -> tuple[SweepConfig, Path, list[
     return cfg, scenario, pts
 
 
+def _check_denoiser(scn: Any, file: Path) -> None:
+    """Build the point's denoiser (cheap) to refuse an unknown name or bad parameters now;
+    one that takes its model from the gyro or the plant is checked when resolved."""
+    from filters.registry import DenoiserSpecError, make_denoiser
+
+    if any(scn.denoiser.params.get(k) for k in ("from_gyro", "from_plant")):
+        return
+    try:
+        make_denoiser(scn.denoiser, scn.control_hz)
+    except DenoiserSpecError as exc:
+        raise ScenarioError(file, exc.key, str(exc)) from None
+
+
 def _duplicate(path: Path, keys: list[str], a: Point, b: Point) -> ScenarioError:
     """Two points with one identity: name the sweep key that makes them so."""
     if a.cell == b.cell:
         return ScenarioError(
             path,
             f"denoisers.{b.den_index}",
-            f"'{b.denoiser}' is the same denoiser as '{a.denoiser}' (denoisers.{a.den_index}) once its "
-            "parameters are completed from their defaults: each point would run twice",
+            f"'{b.denoiser}' gives the same points as '{a.denoiser}' (denoisers.{a.den_index}): the same "
+            "denoiser once its parameters are completed from their defaults (or set/grid override it)",
         )
     diff = [i for i, (x, y) in enumerate(zip(a.cell, b.cell, strict=True)) if x != y]
     if len(diff) == 1 and a.den_index == b.den_index:
