@@ -189,7 +189,7 @@ def _sweep_error(exc: ScenarioError, sweep: Path, scenario: Path, cfg: SweepConf
                 return ScenarioError(sweep, f"grid.{k}", f"value {pt.overrides[i].split('=', 1)[1]}: {where}{msg}")
         if _related(key, "denoiser"):
             return ScenarioError(sweep, f"denoisers.{pt.den_index}", f"'{pt.denoiser}': {key}: {msg}")
-        for i, s in enumerate(cfg.set):
+        for i, s in reversed(list(enumerate(cfg.set))):  # the last one that touches it won
             if _related(key, s.split("=", 1)[0].strip()):
                 return ScenarioError(sweep, f"set.{i}", f"{s}: {msg}")
     return ScenarioError(exc.file, key, f"{msg} (sweep {sweep}, point {pt.label})")

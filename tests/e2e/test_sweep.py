@@ -1,26 +1,28 @@
-"""Sweeps: points appended as they finish, resume after SIGKILL, and the Ray executor on a
-local Ray cluster that the test starts and stops."""
+"""Sweeps: the point identity, the store (whole records, torn lines ignored, one sweep at a
+time), invalid sweeps refused before anything is written, and the Ray executor on a local
+Ray cluster that the test starts and stops.  The kills and resumes are in
+``test_sweep_faults.py``."""
 
 from __future__ import annotations
 
-import collections
 import os
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pytest
 import yaml
 
-from sim.studies.sweep import load_sweep, points, read_store
+from models.base.errors import ScenarioError
+from sim.studies.sweep import plan
+from sim.studies.sweep_store import Store, check_store, decode, encode, read_store
 from tests.paths import ROOT
 
-ROOT = ROOT
 LOSIM = str(Path(sys.executable).with_name("losim"))
+SETS = ["duration_s=1.5", "disturbance={}", "metrics.warmup_s=0.5", "metrics.window_s=0.5"]
 
 
 def _env(tmp: Path) -> dict:
@@ -29,53 +31,185 @@ def _env(tmp: Path) -> dict:
     return env
 
 
-def _sweep_file(tmp: Path, grid: dict, denoisers: list[str], seeds: int = 2, duration: float = 2.5) -> Path:
+def _sweep_file(tmp: Path, grid: dict, denoisers: list[str] | None = None, **extra) -> Path:
     doc = {
         "scenario": str(ROOT / "scenarios" / "quickstart.yaml"),
         "name": "t",
-        "set": [f"duration_s={duration}", "disturbance={}"],
+        "set": list(SETS),
         "grid": grid,
-        "denoisers": denoisers,
-        "seeds": seeds,
-        "store": "points.csv",
+        "denoisers": denoisers or ["none"],
+        "seeds": 2,
+        **extra,
     }
     p = tmp / "sweep.yaml"
     p.write_text(yaml.safe_dump(doc))
     return p
 
 
-def _count(store: Path) -> collections.Counter:
-    return collections.Counter(r["point_id"] for r in read_store(store))
+def _ids(sweep: Path) -> list[str]:
+    return [p.point_id for p in plan(sweep)[2]]
+
+
+# ----------------------------------------------------------------------------- identity
+def test_identity_follows_everything_that_determines_the_result(tmp_path: Path) -> None:
+    scn = tmp_path / "scn.yaml"
+    text = (ROOT / "scenarios" / "quickstart.yaml").read_text()
+    scn.write_text(text)
+    grid = {"controller.closed_loop.natural_hz": [15, 25]}
+    sw = _sweep_file(tmp_path, grid, ["none", "lowpass"], scenario="scn.yaml")
+    base = _ids(sw)
+    assert len(set(base)) == 4
+    # the same values written differently: the same points
+    scn.write_text("# a comment\n" + text.replace("seed: 7", "seed: 7  # the first seed"))
+    assert _ids(sw) == base
+    _sweep_file(tmp_path, grid, ["none", "lowpass:cutoff_hz=150:order=2"], scenario="scn.yaml")
+    assert _ids(sw) == base
+    # anything that changes the result: other points
+    scn.write_text(text.replace("elevation_deg: 20", "elevation_deg: 21"))
+    changed = _ids(sw)
+    assert not set(changed) & set(base)
+    scn.write_text(text)
+    for extra in ({"seeds": 3}, {"set": [*SETS, "duration_s=1.6"]}, {"set": [*SETS, "seed=8"]}):
+        _sweep_file(tmp_path, grid, ["none", "lowpass"], scenario="scn.yaml", **extra)
+        assert not set(_ids(sw)) & set(base), extra
+
+
+def test_identity_follows_the_content_of_the_files_the_scenario_loads(tmp_path: Path) -> None:
+    csv = tmp_path / "profile.csv"
+    csv.write_text("time_s,yaw_dps\n0,0\n10,1\n")
+    mjcf = tmp_path / "model.xml"
+    mjcf.write_text("<mujoco/>\n")
+    prof = "{file: profile.csv, columns: {yaw: yaw_dps}}"
+    sets = [*SETS, f"disturbance.base_rate.profile_csv={prof}", "gimbal.model_file=model.xml"]
+    shutil.copy(ROOT / "scenarios" / "quickstart.yaml", tmp_path / "scn.yaml")
+    sw = _sweep_file(tmp_path, {"controller.closed_loop.natural_hz": [15]}, scenario="scn.yaml", set=sets)
+    base = _ids(sw)
+    csv.write_text("time_s,yaw_dps\n0,0\n10,2\n")
+    after_csv = _ids(sw)
+    mjcf.write_text("<mujoco model='other'/>\n")
+    after_mjcf = _ids(sw)
+    assert len({*base, *after_csv, *after_mjcf}) == 3
+
+
+# ----------------------------------------------------------------------------- the store
+def _rec(pid: str, x: float = 1.0) -> dict:
+    return {"point_id": pid, "axes": {"elevation": {"jitter_rms_urad": {"mean": x, "ci95": float("nan")}}}}
+
+
+def test_store_keeps_whole_records_and_ignores_torn_and_garbage_lines(tmp_path: Path) -> None:
+    store = tmp_path / "points.jsonl"
+    good = encode(_rec("a", 0.1 + 0.2))
+    assert decode(good)["axes"]["elevation"]["jitter_rms_urad"]["mean"] == 0.1 + 0.2  # exact float
+    tampered = good.replace(b"0.30000000000000004", b"0.30000000000000005")
+    store.write_bytes(good + b"not json\n" + tampered + b"\n\n" + encode(_rec("a", 9.0)) + encode(_rec("b"))[:40])
+    assert list(read_store(store)) == ["a"]  # the tampered, the duplicate and the torn line do not count
+    assert read_store(store)["a"]["axes"]["elevation"]["jitter_rms_urad"]["mean"] == 0.1 + 0.2
+    with Store(store) as st:
+        st.append(_rec("b"))  # after a torn last line: on a line of its own
+        assert set(st.records()[0]) == {"a", "b"}
+    assert set(read_store(store)) == {"a", "b"}
+
+
+def test_store_is_used_by_one_sweep_at_a_time_and_refuses_a_foreign_file(tmp_path: Path) -> None:
+    store = tmp_path / "points.jsonl"
+    with Store(store), pytest.raises(ScenarioError, match="in use by another losim sweep"), Store(store):
+        pass
+    csv = tmp_path / "points.csv"
+    csv.write_text("point_id,denoiser\nabc,none\n")
+    with pytest.raises(ScenarioError, match="is not a losim sweep store"):
+        check_store(csv)
+    check_store(store)  # an empty store is a store
+
+
+def test_fresh_rewrite_is_atomic_under_sigkill(tmp_path: Path) -> None:
+    store = tmp_path / "points.jsonl"
+    store.write_bytes(encode(_rec("a")) + encode(_rec("b")) + b"garbage\n")
+    before = store.read_bytes()
+    code = "from sim.studies.sweep_store import Store\nwith Store(__import__('pathlib').Path(%r)) as s: s.forget({'a'})"
+    env = {**os.environ, "LOSIM_FAULT": "sweep:fresh-written", "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-c", code % str(store)], env=env, capture_output=True, timeout=120)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    assert store.read_bytes() == before  # killed before the swap: the old store, whole
+    assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".points.jsonl.fresh-")]
+    with Store(store) as st:  # the next holder of the lock removes the leftover
+        assert st.forget({"a"}) == 1
+    assert set(read_store(store)) == {"b"} and not [f for f in tmp_path.iterdir() if f.name.startswith(".")]
+    assert b"garbage" not in store.read_bytes()
+
+
+# ----------------------------------------------------------------------------- refusals
+def _sweep_cli(args: list[str]):
+    from typer.testing import CliRunner
+
+    from sim.cli import app
+
+    return CliRunner().invoke(app, ["sweep", *args])
+
+
+NZ = "controller.closed_loop.natural_hz"
+
+
+@pytest.mark.parametrize(
+    ("grid", "denoisers", "extra", "where"),
+    [
+        ({NZ + "z": [15]}, None, {}, f"grid.{NZ}z: value 15: unknown key"),
+        ({NZ: [15, -3]}, None, {}, f"grid.{NZ}: value -3: Input should be greater than 0"),
+        ({NZ: [15, 20, 15]}, None, {}, f"grid.{NZ}.2: the value 15 is given twice"),
+        ({NZ: [15, 15.0]}, None, {}, f"grid.{NZ}: the values 15 and 15.0 give the same scenario"),
+        ({NZ: [15]}, ["none", "lowpass", "none"], {}, "denoisers.2: 'none' is given twice"),
+        ({NZ: [15]}, ["lowpass", "lowpass:cutoff_hz=150"], {}, "denoisers.1: 'lowpass:cutoff_hz=150' gives the same"),
+        ({NZ: [15]}, ["nope"], {}, "denoisers.0: 'nope': denoiser.name: unknown denoiser 'nope'"),
+        ({NZ: [15]}, ["lowpass:cutoff_hz=900"], {}, "denoisers.0: 'lowpass:cutoff_hz=900': denoiser.params:"),
+        ({"gyro.noise": [{"model": "ieee"}], "gyro.noise.bias_instability_dps": [0.1]}, None, {}, "overlaps"),
+        ({NZ: [15]}, None, {"set": [*SETS, "gyro.nokey=1"]}, "set.4: gyro.nokey=1: unknown key"),
+        ({NZ: [15]}, None, {"name": "../x"}, "name: must be 1-100 letters"),
+        ({NZ: [15]}, None, {"name": ""}, "name: must be 1-100 letters"),
+        ({NZ: [15]}, None, {"scenario": "nope.yaml"}, "scenario: no such scenario file"),
+        ({"seed": list(range(200)), "duration_s": [2 + i for i in range(60)]}, None, {}, "more than the limit"),
+        ({"gyro.preset": ["adis16405", "nope"]}, None, {}, "grid.gyro.preset: value nope: unknown preset 'nope'"),
+        ({NZ: [15]}, None, {"seeds": 0}, "seeds: Input should be greater than or equal to 1"),
+        ({}, None, {}, "grid: needs at least one key"),
+    ],
+)
+def test_invalid_sweep_exits_2_and_leaves_nothing(tmp_path: Path, grid, denoisers, extra, where) -> None:
+    sw = _sweep_file(tmp_path, grid, denoisers, **extra)
+    out = tmp_path / "out"
+    r = _sweep_cli([str(sw), "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and line.startswith(f"losim: {sw}: "), line
+    assert where in line, line
+    assert not out.exists()
+
+
+def test_a_foreign_store_is_refused_untouched(tmp_path: Path) -> None:
+    csv = tmp_path / "points.csv"
+    csv.write_text("point_id,denoiser\nabc,none\n")
+    sw = _sweep_file(tmp_path, {NZ: [15]}, store="points.csv")
+    r = _sweep_cli([str(sw), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "store: " in r.stderr and "is not a losim sweep store" in r.stderr, r.output
+    assert csv.read_text() == "point_id,denoiser\nabc,none\n" and not (tmp_path / "out").exists()
 
 
 @pytest.mark.slow
-def test_local_sweep_resumes_after_sigkill(tmp_path: Path) -> None:
-    grid = {"controller.closed_loop.natural_hz": [15, 17, 19, 21, 23, 25]}
-    sw = _sweep_file(tmp_path, grid, ["none", "lowpass:cutoff_hz=300"], seeds=2, duration=4.0)
-    store = tmp_path / "points.csv"
-    want = {p.point_id for p in points(load_sweep(sw))}
-    assert len(want) == 12
-    cmd = [LOSIM, "sweep", str(sw), "--out", str(tmp_path / "out"), "--workers", "2"]
-    proc = subprocess.Popen(
-        cmd, env=_env(tmp_path), start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    t0 = time.monotonic()
-    while len(_count(store)) < 3:
-        assert proc.poll() is None, proc.stderr.read().decode()
-        assert time.monotonic() - t0 < 240, "sweep made no progress"
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)  # the whole group: the CLI and its workers
-    proc.wait()
-    mid = _count(store)
-    assert 3 <= len(mid) < 12, "the kill must land midway"
-    done = subprocess.run(cmd, env=_env(tmp_path), capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
-    final = _count(store)
-    assert set(final) == want
-    assert all(n == 2 for n in final.values()), final  # one row per axis, each point once
-    assert (tmp_path / "out" / "best_denoiser.png").stat().st_size > 0
+def test_a_point_refused_by_the_design_is_found_before_anything_is_written(tmp_path: Path) -> None:
+    """The gain design and the base motion run in the workers before the store exists."""
+    sines = "disturbance.base_rate.sines=[{axis: yaw, amplitude_dps: 1, frequency_hz: 600}]"
+    for grid, extra, where in [
+        ({NZ: [15, 150]}, {}, f"grid.{NZ}: value 150: 150 Hz needs control_hz >= 1500"),
+        ({NZ: [15]}, {"set": [*SETS, sines]}, "set.4: " + sines + ": 600 Hz is not below half the control rate"),
+    ]:
+        sw = _sweep_file(tmp_path, grid, **extra)
+        out = tmp_path / "out"
+        r = subprocess.run(
+            [LOSIM, "sweep", str(sw), "--out", str(out)], env=_env(tmp_path), capture_output=True, text=True
+        )
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.strip() == f"losim: {sw}: {where}" or where in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
 
 
+# ----------------------------------------------------------------------------- Ray
 @pytest.mark.slow
 def test_ray_sweep_end_to_end(tmp_path: Path) -> None:
     ray_bin = str(Path(sys.executable).with_name("ray"))
@@ -100,27 +234,12 @@ def test_ray_sweep_end_to_end(tmp_path: Path) -> None:
     )
     assert start.returncode == 0, start.stderr
     try:
-        sw = _sweep_file(tmp_path, {"controller.closed_loop.natural_hz": [15, 25]}, ["none", "lowpass:cutoff_hz=300"])
-        p = subprocess.run(
-            [
-                LOSIM,
-                "sweep",
-                str(sw),
-                "--executor",
-                "ray",
-                "--address",
-                f"127.0.0.1:{port}",
-                "--out",
-                str(tmp_path / "o"),
-            ],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
+        sw = _sweep_file(tmp_path, {NZ: [15, 25]}, ["none", "lowpass:cutoff_hz=300"])
+        args = ["--executor", "ray", "--address", f"127.0.0.1:{port}", "--out", str(tmp_path / "o")]
+        p = subprocess.run([LOSIM, "sweep", str(sw), *args], env=env, capture_output=True, text=True, timeout=600)
         assert p.returncode == 0, p.stdout + p.stderr
-        c = _count(tmp_path / "points.csv")
-        assert len(c) == 4 and all(n == 2 for n in c.values())
+        recs = read_store(tmp_path / "o" / "points.jsonl")
+        assert set(recs) == set(_ids(sw)) and all(r["n_ok"] == 2 for r in recs.values())
     finally:
         subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
         shutil.rmtree(tmpdir, ignore_errors=True)
