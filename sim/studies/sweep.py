@@ -28,16 +28,17 @@ run is resolved (gain design included) and its base motion checked; the resolved
 are what the workers then simulate.  A sweep refused at any of these steps exits with one
 line and leaves no output folder and no store.
 
-Executors: ``local`` (a process pool of this machine; the workers die with the sweep) or
-``ray`` (``ray.remote`` tasks on the cluster at ``--address``, or a local one when none is
-given, shut down when the sweep ends).
+Executors (:mod:`sim.studies.sweep_exec`): ``local`` (a process pool of this machine; the
+workers die with the sweep) or ``ray`` (``ray.remote`` tasks on the cluster at
+``--address``, or a local one when none is given, shut down when the sweep ends).
+The file format, the identity and the store are described in ``docs/sweeps.md``.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,8 +51,9 @@ from pydantic import Field, ValidationError, field_validator
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
-from sim.core.lifecycle import die_with_parent, fault_point
+from sim.core.lifecycle import fault_point
 from sim.core.trace import AXES
+from sim.studies.sweep_exec import LocalPool, RayTasks, check_memory
 from sim.studies.sweep_identity import code_fingerprint, identity_id, point_identity, summary
 from sim.studies.sweep_store import Store, check_store, probe_lock, read_store
 
@@ -341,70 +343,18 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
     }
 
 
-class _Local:
-    """A spawn process pool whose workers die with this process."""
-
-    def __init__(self, workers: int) -> None:
-        self.workers = workers
-
-    def __enter__(self) -> _Local:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        # spawn, not fork: MuJoCo's batch thread pool and numba do not survive a fork
-        self.ex = ProcessPoolExecutor(
-            max_workers=self.workers,
-            mp_context=mp.get_context("spawn"),
-            initializer=die_with_parent,
-            initargs=(os.getpid(),),
-        )
-        return self
-
-    def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
-        from concurrent.futures import as_completed
-
-        futs = {self.ex.submit(fn, *a): i for i, a in enumerate(args)}
-        for f in as_completed(futs):
-            yield futs[f], f.result()
-
-    def __exit__(self, exc_type, *exc: object) -> None:
-        if exc_type is not None:  # aborted: do not wait for the points still running
-            for p in list(getattr(self.ex, "_processes", {}).values()):
-                p.kill()
-        self.ex.shutdown(wait=True, cancel_futures=True)
-
-
-class _Ray:
-    """Ray tasks on the cluster at ``address`` (a local cluster, started and stopped here,
-    when none is given and Ray is not initialised yet)."""
-
-    def __init__(self, address: str | None) -> None:
-        self.address = address
-        self.started = False
-
-    def __enter__(self) -> _Ray:
-        import ray
-
-        if not ray.is_initialized():
-            ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
-            self.started = True
-        return self
-
-    def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
-        import ray
-
-        task = ray.remote(fn)
-        refs = {task.remote(*a): i for i, a in enumerate(args)}
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield refs[done[0]], ray.get(done[0])
-
-    def __exit__(self, *exc: object) -> None:
-        if self.started:
-            import ray
-
-            ray.shutdown()
+def _check_writable(sweep: Path, out: Path, store: Path) -> None:
+    """Refuse up front an output folder or a store that cannot be written."""
+    for target, what in ((out, "--out"), (store.parent, "store")):
+        p = target
+        while not p.exists() and p != p.parent:
+            p = p.parent
+        if not p.is_dir():
+            raise ScenarioError(sweep, what, f"{p} is not a folder")
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise ScenarioError(sweep, what, f"cannot write in {p}")
+    if store.exists() and not os.access(store, os.R_OK | os.W_OK):
+        raise ScenarioError(sweep, "store", f"cannot read and write {store}")
 
 
 def run_sweep(
@@ -427,11 +377,15 @@ def run_sweep(
     cfg, scenario, pts = plan(path, code)
     store_path = (path.parent / cfg.store).resolve() if cfg.store else Path(out) / "points.jsonl"
     check_store(store_path, path)
+    _check_writable(path, Path(out), store_path)
     probe_lock(store_path)
     stored = {} if fresh else read_store(store_path)
     todo = [p for p in pts if p.point_id not in stored]
     jobs = {p.point_id: Job(str(scenario), p.sets, cfg.seeds, p.point_id, code, p.denoiser, p.overrides) for p in todo}
-    ex = _Local(max(1, min(workers, len(todo)))) if executor == "local" else _Ray(address)
+    n_workers = max(1, min(workers, len(todo)))
+    if executor == "local" and todo:
+        check_memory(n_workers, path)
+    ex = LocalPool(n_workers) if executor == "local" else RayTasks(address)
     with ex if todo else nullcontext():
         built: dict[str, Any] = {}
         refusals: dict[int, ScenarioError] = {}

@@ -18,6 +18,7 @@ import yaml
 
 from models.base.errors import ScenarioError
 from sim.studies.sweep import plan
+from sim.studies.sweep_exec import check_memory
 from sim.studies.sweep_store import Store, check_store, decode, encode, read_store
 from tests.paths import ROOT
 
@@ -189,6 +190,20 @@ def test_a_foreign_store_is_refused_untouched(tmp_path: Path) -> None:
     r = _sweep_cli([str(sw), "--out", str(tmp_path / "out")])
     assert r.exit_code == 2 and "store: " in r.stderr and "is not a losim sweep store" in r.stderr, r.output
     assert csv.read_text() == "point_id,denoiser\nabc,none\n" and not (tmp_path / "out").exists()
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_first(tmp_path: Path) -> None:
+    sw = _sweep_file(tmp_path, {NZ: [15]})
+    (tmp_path / "file").write_text("x")
+    r = _sweep_cli([str(sw), "--out", str(tmp_path / "file" / "out")])
+    assert r.exit_code == 2 and r.stderr.strip() == f"losim: {sw}: --out: {tmp_path / 'file'} is not a folder"
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_more_workers_than_the_memory_holds_are_refused() -> None:
+    with pytest.raises(ScenarioError, match="--workers: 1000000 workers need about"):
+        check_memory(10**6)
+    check_memory(1)
 
 
 @pytest.mark.slow

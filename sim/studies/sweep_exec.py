@@ -1,0 +1,109 @@
+"""The executors of a sweep: a local process pool whose workers die with the sweep, or Ray.
+
+``local``: a ``spawn`` :class:`concurrent.futures.ProcessPoolExecutor` whose initializer
+asks the kernel to kill each worker when the sweep process dies
+(:func:`sim.core.lifecycle.die_with_parent`), so a ``SIGKILL`` of ``losim sweep`` leaves no
+worker; an aborted sweep kills its workers rather than wait for their points.  ``ray``:
+``ray.remote`` tasks on the cluster at ``address``, or on a local cluster that
+``ray.init`` starts and :meth:`RayTasks.__exit__` shuts down (a ``SIGKILL`` of the sweep takes
+that local cluster down too: Ray's own fate sharing).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from models.base.errors import ScenarioError
+from sim.core.lifecycle import die_with_parent
+
+__all__ = ["WORKER_MB", "check_memory", "LocalPool", "RayTasks"]
+
+
+#: Memory of one local worker with losim imported and a short point run, MB (measured
+#: 280-390 MB; a long run needs more, see the run's own estimate).
+WORKER_MB = 400
+
+
+def check_memory(n_workers: int, sweep: Path | None = None) -> None:
+    """Refuse more local workers than the machine's available memory can hold."""
+    try:
+        info = dict(line.split(":", 1) for line in Path("/proc/meminfo").read_text().splitlines())
+        avail_mb = int(info["MemAvailable"].split()[0]) / 1024
+    except (OSError, KeyError, ValueError):
+        return
+    if n_workers * WORKER_MB > avail_mb:
+        raise ScenarioError(
+            sweep,
+            "--workers",
+            f"{n_workers} workers need about {n_workers * WORKER_MB / 1024:.1f} GB ({WORKER_MB} MB each); "
+            f"{avail_mb / 1024:.1f} GB is available: use at most {max(1, int(avail_mb // WORKER_MB))}",
+        )
+
+
+class LocalPool:
+    """A spawn process pool whose workers die with this process."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def __enter__(self) -> LocalPool:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        # spawn, not fork: MuJoCo's batch thread pool and numba do not survive a fork
+        self.ex = ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=die_with_parent,
+            initargs=(os.getpid(),),
+        )
+        return self
+
+    def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
+        from concurrent.futures import as_completed
+
+        futs = {self.ex.submit(fn, *a): i for i, a in enumerate(args)}
+        for f in as_completed(futs):
+            yield futs[f], f.result()
+
+    def __exit__(self, exc_type, *exc: object) -> None:
+        if exc_type is not None:  # aborted: do not wait for the points still running
+            for p in list(getattr(self.ex, "_processes", {}).values()):
+                p.kill()
+        self.ex.shutdown(wait=True, cancel_futures=True)
+
+
+class RayTasks:
+    """Ray tasks on the cluster at ``address`` (a local cluster, started and stopped here,
+    when none is given and Ray is not initialised yet)."""
+
+    def __init__(self, address: str | None) -> None:
+        self.address = address
+        self.started = False
+
+    def __enter__(self) -> RayTasks:
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
+            self.started = True
+        return self
+
+    def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
+        import ray
+
+        task = ray.remote(fn)
+        refs = {task.remote(*a): i for i, a in enumerate(args)}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield refs[done[0]], ray.get(done[0])
+
+    def __exit__(self, *exc: object) -> None:
+        if self.started:
+            import ray
+
+            ray.shutdown()
