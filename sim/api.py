@@ -18,7 +18,6 @@ rad, rad/s, s.  See docs/api.md.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cached_property
@@ -28,7 +27,6 @@ import numpy as np
 
 from controllers.predict import METRICS as PREDICTED_KEYS
 from controllers.predict import Prediction as ModelPrediction
-from models.base.errors import ScenarioError
 from sim.core.resolve import Resolved
 from sim.core.runner import SimResult
 from sim.core.scenario import Scenario
@@ -169,20 +167,15 @@ def write(run: Run, out_dir: str | Path) -> Path:
     return out
 
 
-def check_out_dir(out: str | Path) -> None:
-    """Refuse an output folder that cannot be created, without creating anything
-    (:class:`ScenarioError` naming it)."""
-    out = Path(out)
-    p = out.absolute()
-    if p.exists() and not p.is_dir():
-        raise ScenarioError(out, "", "--out names a file; it must be a folder (it is replaced as a whole)")
-    anc = p.parent
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir():
-        raise ScenarioError(out, "", f"--out: {anc} is a file, not a folder")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ScenarioError(out, "", f"--out: no permission to write in {anc}")
+def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str = "--out") -> None:
+    """Refuse, without creating anything, an output folder that cannot or must not be
+    written (:class:`ScenarioError` naming it): a file, ``/``, the current folder or a
+    parent of it, a non-empty folder losim did not write, a folder holding one of
+    ``inputs``, a folder that cannot be created (:func:`sim.core.outdir.check_out_dir`);
+    ``key`` is the option named in the message."""
+    from sim.core.outdir import check_out_dir as check
+
+    check(out, inputs, key)
 
 
 # ----------------------------------------------------------------------------- result objects

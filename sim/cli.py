@@ -103,9 +103,13 @@ def view(
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
     from sim.output import viewer
 
-    if not path.is_file():
+    if not path.exists():
         _fail(f"{path}: no such recording")
-    raise typer.Exit(viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port))
+    try:
+        code = viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port)
+    except ScenarioError as exc:  # not a readable recording: refused before any viewer starts
+        _fail(exc.one_line())
+    raise typer.Exit(code)
 
 
 @app.command()
@@ -195,6 +199,7 @@ def sweep(
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
     from rich.console import Console
 
+    from sim.core.outdir import check_out_dir, default_out
     from sim.output.sweep_report import best_heatmap, summary_table
     from sim.studies.sweep import load_sweep, run_sweep
 
@@ -202,7 +207,8 @@ def sweep(
         _fail(f"--executor: '{executor}' is not one of local, ray")
     try:
         cfg = load_sweep(sweep_file)
-        dest = out if out is not None else Path("out") / cfg.name
+        dest = out if out is not None else default_out(cfg.name)
+        check_out_dir(dest, [sweep_file], key="--out" if out is not None else "")
         console = Console()
         cfg, rows = run_sweep(
             sweep_file, dest, executor, address, workers, progress=lambda k, n: console.print(f"point {k}/{n} done")
@@ -262,12 +268,10 @@ def analyze(
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).")] = None,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
-    from sim.core.scenario import load_scenario
     from sim.output.analyze_report import analyze_main
 
     try:
-        dest = out or Path("out") / f"{load_scenario(scenario, set_ or []).name}-analyze"
-        code = analyze_main(scenario, set_ or [], dest)
+        code = analyze_main(scenario, set_ or [], out)
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     raise typer.Exit(code)

@@ -1,13 +1,9 @@
-"""Per-run metrics as JSON-ready dictionaries, and atomic output folders."""
+"""Per-run metrics as JSON-ready dictionaries (and, from :mod:`sim.core.atomic`, atomic output folders)."""
 
 from __future__ import annotations
 
 import json
 import math
-import shutil
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -15,11 +11,13 @@ import numpy as np
 # Metrics whose predictions controllers.predict supplies (drift_rms_urad_per_s is the RMS over
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
+from sim.core.atomic import atomic_dir, atomic_write_bytes, atomic_write_text
 from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
 
-__all__ = ["run_metrics", "atomic_dir", "write_json", "predictions"]
+# atomic_dir and atomic_write_* live in sim.core.atomic; imported here for the writers.
+__all__ = ["run_metrics", "atomic_dir", "atomic_write_bytes", "atomic_write_text", "write_json", "predictions"]
 
 
 def _clean(x):
@@ -169,28 +167,3 @@ def run_metrics(res: SimResult) -> list[dict]:
 def write_json(path: Path, data: dict) -> None:
     """Write ``data`` as indented JSON (non-finite floats as null)."""
     path.write_text(json.dumps(_clean(data), indent=2, sort_keys=False) + "\n")
-
-
-@contextmanager
-def atomic_dir(target: Path) -> Iterator[Path]:
-    """Yield a temporary folder beside ``target``; on success it replaces ``target``.
-
-    On any exception the temporary folder is removed and ``target`` is left as it was, so
-    no half-written output folder is left behind.
-    """
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if target.exists():
-        old = target.with_name(f".{target.name}.old")
-        shutil.rmtree(old, ignore_errors=True)
-        target.rename(old)
-        tmp.rename(target)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(target)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args
 
 import yaml
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
@@ -122,7 +122,10 @@ class OutputConfig(StrictModel):
 class Scenario(StrictModel):
     """A closed-loop scenario (top level of the YAML)."""
 
-    name: str = Field(description="Scenario name.")
+    name: str = Field(
+        description="Scenario name (1-100 characters; no `/`, `\\`, control characters or leading `.`): "
+        "it names the default output folder out/<name>."
+    )
     description: str = Field("", description="Free text.")
     duration_s: Pos = Field(description="Simulated time, s.")
     seed: int = Field(0, ge=0, description="Seed of the first run; run i of a batch uses seed + i.")
@@ -141,6 +144,16 @@ class Scenario(StrictModel):
         default_factory=dict,
         description="Optional loop blocks by name (e.g. `prefilter`), each with its own parameters.",
     )
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not 0 < len(v) <= 100 or not v.strip() or v[0] == "." or any(c in "/\\" or ord(c) < 32 for c in v):
+            raise ValueError(
+                "must be 1 to 100 characters, not blank, not starting with '.', without '/', '\\' or control "
+                "characters (it names the default output folder out/<name>)"
+            )
+        return v
 
     @model_validator(mode="after")
     def _rates(self) -> Scenario:

@@ -204,8 +204,9 @@ def print_tables(res: AnalyzeResult, console) -> None:
         console.print(f"note: {msg}")
 
 
-def analyze_main(scenario: Path, sets: list[str], out: Path) -> int:
-    """``losim analyze SCENARIO [--set ...] --out DIR``: print, and write DIR atomically.
+def analyze_main(scenario: Path, sets: list[str], out: Path | None) -> int:
+    """``losim analyze SCENARIO [--set ...] [--out DIR]``: print, and write DIR atomically
+    (default ``out/<name>-analyze``, :func:`sim.core.outdir.default_out`).
 
     Returns 0.  Raises :class:`models.base.errors.ScenarioError` for bad input (the CLI prints its
     one line and exits 2); nothing is written then.
@@ -213,9 +214,16 @@ def analyze_main(scenario: Path, sets: list[str], out: Path) -> int:
     from rich.console import Console
 
     from filters.registry import DenoiserSpecError
+    from sim.core.outdir import check_out_dir, default_out
     from sim.core.results import atomic_dir
+    from sim.core.scenario import load_scenario
 
     scenario = Path(scenario)
+    if out is None:
+        out = default_out(load_scenario(scenario, list(sets)).name, "-analyze")
+        check_out_dir(out, [scenario], key="")
+    else:
+        check_out_dir(out, [scenario])  # before any work
     try:
         res = analyze(scenario, list(sets))
     except DenoiserSpecError as exc:

@@ -70,11 +70,16 @@ def metrics_table(name: str, runs: list[dict]) -> Table:
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
+    from sim.core.outdir import default_out
+
     if out is not None:
-        api.check_out_dir(out)  # before the simulation, not after it
-    run = api.simulate(api.resolve(path, sets), n_seeds, full_record=True)
+        api.check_out_dir(out, [path])  # before the simulation, not after it
+    resolved = api.resolve(path, sets)
+    if out is None:
+        out = default_out(resolved.scenario.name)
+        api.check_out_dir(out, [path], key="")
+    run = api.simulate(resolved, n_seeds, full_record=True)
     scn = run.scenario
-    out = Path(out) if out is not None else Path("out") / scn.name
     api.write(run, out)
     console = Console()
     console.print(metrics_table(scn.name, run.metrics_list()))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from rich.table import Table  # noqa: E402
 
+from sim.core.atomic import atomic_write_bytes  # noqa: E402
 from sim.studies.sweep import SweepConfig  # noqa: E402
 
 __all__ = ["summary_table", "best_heatmap"]
@@ -104,5 +106,7 @@ def best_heatmap(cfg: SweepConfig, rows: list[dict], path: Path, metric: str = "
             ax.set_yticks([])
         ax.set_title(("best denoiser, elevation " + metric) + (f"\n{combo}" if combo else ""), fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())  # the sweep folder is added to, not swapped: file by file

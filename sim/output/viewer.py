@@ -8,7 +8,9 @@ The web mode serves the viewer on the loopback interface only::
 
     rerun FILE --serve-web --bind 127.0.0.1 --web-viewer-port W --port G
 
-in its own process group, which :func:`stop` kills as a whole.  The address to open is
+in its own process group, which :func:`stop` kills as a whole; the kernel kills it when
+``losim`` dies, even by ``SIGKILL`` (``PR_SET_PDEATHSIG``, :func:`sim.core.lifecycle.popen_kwargs`).
+A file that is not a readable recording is refused before (:func:`check_recording`).  The address to open is
 ``http://127.0.0.1:W/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3AG%2Fproxy``.
 
 Analytics
@@ -35,7 +37,10 @@ from pathlib import Path
 from typing import IO, Any
 from urllib.parse import quote
 
+from sim.core.lifecycle import popen_kwargs
+
 __all__ = [
+    "check_recording",
     "child_env",
     "rerun_binary",
     "start_web_server",
@@ -45,6 +50,7 @@ __all__ = [
 ]
 
 _File = int | IO[Any] | None
+_RRD_MAGIC = b"RRF2"
 
 
 def rerun_binary() -> Path:
@@ -130,6 +136,61 @@ def _check_recording(path: Path) -> Path:
     return path
 
 
+def check_recording(path: Path) -> int:
+    """Refuse a file that is not a readable rerun recording, before any viewer starts.
+
+    The rerun viewer serves a corrupt, truncated, empty or foreign file as an empty viewer
+    that waits for data forever; so the file is read through once first
+    (``rerun.chunk.RrdReader``, streamed chunk by chunk: constant memory, about 10 ms per
+    MB: 0.2 s for the 20 MB of a 60 s run).  A file without rerun's ``RRF2`` header is refused at once.
+
+    Returns
+    -------
+    int
+        The number of data chunks in the file's first recording.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``path``: missing, a folder, empty, not a rerun file, unreadable (with
+        rerun's reason), or holding no recorded data.
+    """
+    import warnings
+
+    from models.base.errors import ScenarioError
+
+    path = Path(path)
+    if not path.exists():
+        raise ScenarioError(path, "", "no such recording")
+    if not path.is_file():
+        raise ScenarioError(path, "", "is not a file (a recording is a .rrd file)")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise ScenarioError(path, "", f"cannot be read: {exc.strerror}") from None
+    if not head:
+        raise ScenarioError(path, "", "is empty, not a rerun recording")
+    if head != _RRD_MAGIC:
+        raise ScenarioError(path, "", f"is not a rerun recording (it does not start with {_RRD_MAGIC.decode()})")
+    from rerun.chunk import RrdReader
+
+    n = 0
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "no footer/manifest": read it whole anyway
+            for chunk in RrdReader(path).stream():
+                if not str(chunk.entity_path).startswith("/__"):
+                    n += 1
+    except (RuntimeError, ValueError, OSError) as exc:
+        reason = " ".join(str(exc).split())
+        reason = reason.split(": ", 1)[1] if reason.startswith("Failed to read RRD file at") else reason
+        raise ScenarioError(path, "", f"is corrupt or truncated: {reason[:200]}") from None
+    if n == 0:
+        raise ScenarioError(path, "", "holds no recorded data")
+    return n
+
+
 def _check_port(name: str, port: int) -> None:
     if not 0 < int(port) < 65536:
         raise ValueError(f"{name} must be in 1..65535, got {port}")
@@ -194,6 +255,7 @@ def start_web_server(
         stdout=stdout,
         stderr=stderr,
         start_new_session=True,
+        **popen_kwargs(),  # killed with us, even by SIGKILL
     )
     return proc, web_url(web_port, grpc_port)
 
@@ -290,8 +352,13 @@ def view(
     ------
     FileNotFoundError
         If ``path`` or the rerun binary does not exist.
+    ScenarioError
+        If ``path`` is not a readable recording (:func:`check_recording`).
     """
-    path = _check_recording(path)
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(errno.ENOENT, "recording not found", str(path))
+    check_recording(path)
     if web:
         proc, url = start_web_server(path, web_port, grpc_port)
         print(f"rerun web viewer: {url}", flush=True)
@@ -302,6 +369,7 @@ def view(
             env=child_env(),
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            **popen_kwargs(),
         )
     try:
         code = _wait_interruptible(proc)

@@ -202,10 +202,9 @@ def _local(todo: list[Point], scenario: str, fixed: list[str], seeds: int, worke
 def _ray(todo: list[Point], scenario: str, fixed: list[str], seeds: int, address: str | None) -> Iterator[list[dict]]:
     import ray
 
-    started = False
-    if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-        started = True
+    from sim.core.raycluster import start_ray, stop_ray  # a local cluster dies with us
+
+    started = start_ray(address)
     try:
         task = ray.remote(run_point)
         pending = [task.remote(scenario, fixed, p, seeds) for p in todo]
@@ -214,7 +213,7 @@ def _ray(todo: list[Point], scenario: str, fixed: list[str], seeds: int, address
             yield ray.get(done[0])
     finally:
         if started:
-            ray.shutdown()
+            stop_ray()
 
 
 def run_sweep(
@@ -228,7 +227,9 @@ def run_sweep(
     """Run (or resume) the sweep; return its config and every row of the store."""
     cfg = load_sweep(path)
     scenario = str((path.parent / cfg.scenario).resolve())
-    out.mkdir(parents=True, exist_ok=True)
+    from sim.core.outdir import ensure_output_dir  # checked, created, marked as losim's
+
+    ensure_output_dir(out, [path])
     store = (path.parent / cfg.store).resolve() if cfg.store else out / "points.csv"
     # validate the scenario and one point before spawning anything
     from sim.core.scenario import load_scenario

@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from models.base.errors import ScenarioError
 from sim.tools.denoise_signals import LOW_BAND_HZ
 from sim.tools.denoise_study import (
     DYNAMIC_AMP_DPS,
@@ -167,15 +166,16 @@ def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, d
     ------
     ScenarioError
         Unknown denoiser or bad parameter (``--denoisers``); a file, column, rate or unit that
-        :func:`sim.tools.gyro_record.read_record` refuses; ``out`` naming a file (``--out``).
+        :func:`sim.tools.gyro_record.read_record` refuses; an ``out`` that
+        :func:`sim.core.outdir.check_out_dir` refuses.
     """
     from rich.console import Console
 
+    from sim.core.outdir import check_out_dir
     from sim.core.results import atomic_dir
 
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(out, "--out", "exists and is not a folder")
+    check_out_dir(out, files)  # before any work
     res = run_study([Path(f) for f in files], column, sample_hz, units, list(denoisers))
     with atomic_dir(out) as tmp:
         write_outputs(res, tmp)

@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from models.base.errors import ScenarioError
 from models.characterisation import allan_deviation, allan_fit
 from models.characterisation.allan_fit import AllanFit
 from models.gyro import GyroConfig
@@ -358,7 +357,8 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     units
         ``"dps"`` (deg/s) or ``"rps"`` (rad/s) of the column.
     out
-        Output folder (created).
+        Output folder, written atomically (replaced whole when everything is written, see
+        :func:`sim.core.atomic.atomic_dir`).
 
     Returns
     -------
@@ -368,17 +368,21 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     Raises
     ------
     ScenarioError
-        For bad input (see :func:`read_record`); ``--out`` naming a file.
+        For bad input (see :func:`read_record`); an ``out`` that
+        :func:`sim.core.outdir.check_out_dir` refuses.
     """
+    from sim.core.outdir import check_out_dir
+    from sim.core.results import atomic_dir
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(out, "--out", "exists and is not a folder")
+    check_out_dir(out, [file])  # before any work
     rec = read_record(Path(file), column, sample_hz, units)
     fit = fit_record(rec, float(sample_hz))
     ieee, _ = preset_dicts(fit)
     rt = round_trip(fit, ieee)
     name = preset_name(file, column)
-    paths = write_outputs(fit, out, name, rt)
+    with atomic_dir(out) as tmp:  # the presets never without their report and plots
+        paths = [out / p.relative_to(tmp) for p in write_outputs(fit, tmp, name, rt)]
     tmin, amin = fit.allan.allan_minimum
     tr = fit.allan.terms
     print(
