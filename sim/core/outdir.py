@@ -97,7 +97,7 @@ def check_replaceable(out: str | Path, key: str = "") -> None:
     if p == cwd or p in cwd.parents:
         where = "the root folder" if p == Path(p.anchor) else "the current folder or one of its parents"
         raise ScenarioError(shown, key, f"is {where}; losim replaces its output folder whole: choose another")
-    if not p.exists():
+    if not os.path.lexists(p):
         return
     if not p.is_dir():
         raise ScenarioError(shown, key, "exists and is not a folder (losim's output is a folder, replaced whole)")
@@ -121,28 +121,28 @@ def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str =
         Naming ``out`` and the reason.
     """
     shown = out
-    check_replaceable(out, key)
     p = Path(os.path.realpath(out))
+    anc = p
+    while not os.path.exists(anc):  # (os.path.exists: False for a name too long, too)
+        anc = anc.parent
+    try:
+        name_max = os.pathconf(anc, "PC_NAME_MAX") if anc.is_dir() else 255
+    except (OSError, ValueError):
+        name_max = 255
+    for part in p.parts:
+        if len(os.fsencode(part)) > name_max:
+            raise ScenarioError(shown, key, f"the name '{part[:40]}...' is longer than {name_max} bytes")
+    if len(os.fsencode(str(p))) >= 4000:
+        raise ScenarioError(shown, key, "the path is too long")
+    check_replaceable(out, key)
     for f in inputs:
         fp = Path(os.path.realpath(f))
         if p in fp.parents:
             raise ScenarioError(shown, key, f"holds the input {f}, which replacing the folder would delete")
-    if len(os.fsencode(str(p))) >= 4000:
-        raise ScenarioError(shown, key, "the path is too long")
-    anc = p
-    while not anc.exists():
-        anc = anc.parent
     if not anc.is_dir():
         raise ScenarioError(shown, key, f"{anc} is a file, not a folder")
     if not os.access(anc, os.W_OK | os.X_OK):
         raise ScenarioError(shown, key, f"no permission to write in {anc}")
-    try:
-        name_max = os.pathconf(anc, "PC_NAME_MAX")
-    except (OSError, ValueError):
-        name_max = 255
-    for part in p.relative_to(anc).parts:
-        if len(os.fsencode(part)) > name_max:
-            raise ScenarioError(shown, key, f"the name '{part[:40]}...' is longer than {name_max} bytes")
 
 
 def ensure_output_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str = "--out") -> Path:

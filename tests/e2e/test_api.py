@@ -113,7 +113,7 @@ def test_diverged_run(diverged) -> None:
 def test_write_is_metrics_json(tmp_path, run) -> None:
     out = api.write(run, tmp_path / "out")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]  # output.recording=false
+    assert sorted(p.name for p in out.iterdir()) == [".losim-output", "metrics.json"]  # no recording; the marker
     got = json.loads((out / "metrics.json").read_text())
     assert got == json.loads(json.dumps(_clean(run.metrics_dict())))
     assert math.isfinite(got["runs"][0]["axes"]["azimuth"]["jitter_rms_urad"])

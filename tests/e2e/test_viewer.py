@@ -250,3 +250,38 @@ def test_view_web_stops_on_sigterm(rrd: Path, tmp_path: Path) -> None:
     finally:
         for pid in servers:
             _kill_group(pid)
+
+
+def test_unreadable_recordings_are_refused_before_any_viewer(
+    rrd: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file rerun would serve as an empty viewer forever is refused; no viewer starts."""
+    from models.base.errors import ScenarioError
+    from sim.output.viewer import check_recording
+
+    record = tmp_path / "args.txt"
+    fake = tmp_path / "fake-rerun"
+    fake.write_text(f"#!/bin/sh\necho started > {record}\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("RERUN_CLI_PATH", str(fake))
+    raw = rrd.read_bytes()
+    bad = {
+        "empty": (b"", "is empty"),
+        "text": (b"name: quickstart\n", "not a rerun recording"),
+        "header only": (raw[:16], "corrupt or truncated"),
+        "truncated": (raw[: len(raw) // 2], "corrupt or truncated"),
+        "garbage": (raw[:100] + bytes(range(256)) * 8 + raw[2148:], "corrupt or truncated"),
+    }
+    for kind, (data, why) in bad.items():
+        f = tmp_path / f"{kind}.rrd"
+        f.write_bytes(data)
+        for web in (False, True):
+            with pytest.raises(ScenarioError, match=why):
+                view(f, web=web)
+    folder = tmp_path / "a.rrd"
+    folder.mkdir()
+    with pytest.raises(ScenarioError, match="is not a file"):
+        view(folder, web=True)
+    assert not record.exists(), "a viewer was started"
+    assert check_recording(rrd) > 0  # a real one passes
+    assert view(rrd) == 0 and record.exists()
