@@ -25,6 +25,7 @@ the round trip are :mod:`sim.tools.gyro_fit`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import re
@@ -335,12 +336,16 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
     return paths + _plots(fit, out, name)
 
 
-def preset_name(file: Path, column: str) -> str:
-    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``."""
+def preset_name(file: Path, column: str, limit: int = 80) -> str:
+    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``; a longer
+    one than ``limit`` is cut, with 8 hex digits of its hash (file names are at most 255 bytes)."""
     stem = Path(file).name
     for ext in (".gz", ".csv"):
         stem = stem.removesuffix(ext)
-    return re.sub(r"[^A-Za-z0-9_\-]+", "_", f"{stem}_{column}")
+    name = re.sub(r"[^A-Za-z0-9_\-]+", "_", f"{stem}_{column}")
+    if len(name) <= limit:
+        return name
+    return name[: limit - 9] + "-" + hashlib.sha256(f"{stem}_{column}".encode()).hexdigest()[:8]
 
 
 def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Path) -> int:

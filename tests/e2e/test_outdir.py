@@ -121,3 +121,16 @@ def test_view_refuses_an_unreadable_recording(cwd: Path) -> None:
     _one_line_2(_losim("view", "t.rrd", "--web"), "t.rrd: is not a rerun recording")
     _one_line_2(_losim("view", "d.rrd", "--web"), "d.rrd: is not a file")
     _one_line_2(_losim("view", "nope.rrd", "--web"), "nope.rrd: no such recording")
+
+
+def test_fit_gyro_file_names_stay_short(cwd: Path) -> None:
+    """A 300-character column name: the preset's files get a short name, the fit is not lost."""
+    import numpy as np
+
+    col = "g" * 300
+    x = 0.05 * np.random.default_rng(3).standard_normal(3000)
+    (cwd / "g.csv").write_text(f"{col}\n" + "".join(f"{v:.6g}\n" for v in x))
+    r = _losim("fit-gyro", "g.csv", "--column", col, "--sample-hz", "100", "--out", "fit")
+    assert r.exit_code == 0, r.output
+    names = os.listdir(cwd / "fit")
+    assert len(names) >= 5 and all(len(n) <= 100 for n in names), names
