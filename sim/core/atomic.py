@@ -156,7 +156,7 @@ def _exchange_two_renames(new: Path, target: Path) -> Path | None:
         except OSError as exc:
             if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY):
                 raise
-            if moved is not None:  # keep the first old folder; a newer one goes to .old2 ...
+            if moved is not None:  # another writer put a folder there meanwhile: ours replaces it
                 shutil.rmtree(aside, ignore_errors=True)
                 moved = None
     raise OSError(errno.EBUSY, "could not put the output folder in place (it keeps changing)", str(target))
@@ -195,7 +195,8 @@ def clean_leftovers(target: Path) -> list[Path]:
     """Remove the hidden leftovers of dead writers of ``target``; return what was removed.
 
     A temporary entry belongs to a dead writer when its lock file can be locked (a live
-    writer holds it), or when it has no lock file at all (its writer was removing it).
+    writer holds its lock for as long as it runs), or when it has no lock file at all (a
+    writer or cleaner was killed while removing it).
     """
     target = Path(target)
     prefix = _prefix(target)
