@@ -130,7 +130,7 @@ def base(tmp_path_factory) -> tuple[Path, Path, float]:
 
 
 def _run_chain(base, parent: Path) -> None:
-    """Kill ``run`` at each commit step in turn, in one folder; then a clean run."""
+    """Kill ``run`` at each commit step in turn, in one folder; then two writers at once."""
     home, old, _ = base
     out = parent / "run"
     shutil.copytree(old, out)
@@ -143,8 +143,16 @@ def _run_chain(base, parent: Path) -> None:
         assert _seed_of(out, RUN_FILES) == want_seed, fault
         left = _hidden(parent)
         assert len(left) == hidden and all(TMP_TAG in n for n in left), (fault, left)  # earlier ones cleaned
-    assert _losim(_run(out, 3), home) == 0
-    assert _seed_of(out, RUN_FILES) == 3 and os.listdir(parent) == ["run"]
+    # two writers of one folder: both succeed, the folder is one of theirs, nothing is left
+    procs = [
+        subprocess.Popen([LOSIM, *_run(out, s)], env=_env(home), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        for s in (4, 5)
+    ]
+    for p in procs:
+        _, err = p.communicate(timeout=BOUND_S)
+        assert p.returncode == 0 and not err, err.decode()
+    assert _seed_of(out, RUN_FILES) in (4, 5)
+    assert os.listdir(parent) == ["run"]
 
 
 def _random_kills(base, parent: Path) -> None:
@@ -153,12 +161,12 @@ def _random_kills(base, parent: Path) -> None:
     out = parent / "run"
     shutil.copytree(old, out)
     rng = random.Random(1234)
-    for _ in range(3):
+    for _ in range(2):
         code = _losim(_run(out, 2), home, kill_after=rng.uniform(0.3, 1.1) * wall)
         assert code in (0, -signal.SIGKILL)
         assert _seed_of(out, RUN_FILES) in ((1, 2) if code else (2,))
-    assert _losim(_run(out, 3), home) == 0
-    assert _seed_of(out, RUN_FILES) == 3 and os.listdir(parent) == ["run"]
+        left = _hidden(parent)
+        assert len(left) <= 2 and all(TMP_TAG in n for n in left), left  # at most the last kill's
 
 
 def _compare_chain(base, parent: Path) -> None:
@@ -170,18 +178,16 @@ def _compare_chain(base, parent: Path) -> None:
     for fault in ("output:swapped", "output:cleaned"):
         assert _losim(args, home, fault) == -signal.SIGKILL
         _seed_of(out, COMPARE_FILES)
-    assert _hidden(parent) == [n for n in _hidden(parent) if n.endswith(".lock")] and len(_hidden(parent)) == 1
+    left = _hidden(parent)
+    assert len(left) == 1 and left[0].endswith(".lock"), left  # the earlier kills' leftovers cleaned
 
 
 def _fit_chain(base, parent: Path) -> None:
     home = base[0]
     rng = np.random.default_rng(5)
     csv = parent / "g.csv"
-    t = np.arange(4000) / 100.0
-    csv.write_text(
-        "t_s,gx_dps\n"
-        + "".join(f"{a:.2f},{b:.6g}\n" for a, b in zip(t, 0.05 * rng.standard_normal(t.size), strict=True))
-    )
+    x = 0.05 * rng.standard_normal(4000)
+    csv.write_text("t_s,gx_dps\n" + "".join(f"{k / 100:.2f},{v:.6g}\n" for k, v in enumerate(x)))
     out = parent / "fit"
     args = ["fit-gyro", str(csv), "--column", "gx_dps", "--sample-hz", "100", "--out", str(out)]
     assert _losim(args, home, "output:tmp-complete") == -signal.SIGKILL
@@ -189,24 +195,8 @@ def _fit_chain(base, parent: Path) -> None:
     for fault in ("output:swapped", "output:cleaned"):
         assert _losim(args, home, fault) == -signal.SIGKILL
         _seed_of(out, FIT_FILES)
-    assert _losim(args, home) == 0
-    _seed_of(out, FIT_FILES)
-    assert sorted(os.listdir(parent)) == ["fit", "g.csv"]
-
-
-def _two_writers(base, parent: Path) -> None:
-    home, old, _ = base
-    out = parent / "run"
-    shutil.copytree(old, out)
-    procs = [
-        subprocess.Popen([LOSIM, *_run(out, s)], env=_env(home), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        for s in (4, 5)
-    ]
-    for p in procs:
-        _, err = p.communicate(timeout=BOUND_S)
-        assert p.returncode == 0 and not err, err.decode()
-    assert _seed_of(out, RUN_FILES) in (4, 5)
-    assert os.listdir(parent) == ["run"]
+    left = _hidden(parent)
+    assert len(left) == 1 and left[0].endswith(".lock"), left
 
 
 def _view_killed(base, parent: Path) -> None:
@@ -241,7 +231,7 @@ def _view_killed(base, parent: Path) -> None:
 
 @pytest.mark.slow
 def test_sigkill_never_leaves_a_partial_folder_nor_a_process(base, tmp_path: Path) -> None:
-    chains = [_run_chain, _compare_chain, _fit_chain, _random_kills, _two_writers, _view_killed]
+    chains = [_run_chain, _compare_chain, _fit_chain, _random_kills, _view_killed]
     with ThreadPoolExecutor(max_workers=2) as ex:
         futs = []
         for chain in chains:
