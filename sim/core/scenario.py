@@ -18,7 +18,7 @@ import copy
 from pathlib import Path
 from typing import Any, Literal, get_args
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
@@ -140,7 +140,10 @@ class OutputConfig(StrictModel):
 class Scenario(StrictModel):
     """A closed-loop scenario (top level of the YAML)."""
 
-    name: str = Field(description="Scenario name.")
+    name: str = Field(
+        description="Scenario name (1-100 characters; no `/`, `\\`, control characters or leading `.`): "
+        "it names the default output folder out/<name>."
+    )
     description: str = Field("", description="Free text.")
     duration_s: Pos = Field(
         description="Simulated time, s: the run is its whole control ticks, floor(duration_s * control_hz)."
@@ -161,6 +164,16 @@ class Scenario(StrictModel):
         default_factory=dict,
         description="Optional loop blocks by name (e.g. `prefilter`), each with its own parameters.",
     )
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not 0 < len(v) <= 100 or not v.strip() or v[0] == "." or any(c in "/\\" or ord(c) < 32 for c in v):
+            raise ValueError(
+                "must be 1 to 100 characters, not blank, not starting with '.', without '/', '\\' or control "
+                "characters (it names the default output folder out/<name>)"
+            )
+        return v
 
     @model_validator(mode="after")
     def _rates(self) -> Scenario:

@@ -7,11 +7,10 @@ Both take the results of :func:`sim.studies.sweep.run_sweep`: one per point, wit
 
 from __future__ import annotations
 
+import io
 import itertools
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from rich.table import Table  # noqa: E402
 
+from sim.core.atomic import atomic_write_bytes  # noqa: E402
 from sim.core.trace import AXES  # noqa: E402
 from sim.studies.sweep import SweepConfig  # noqa: E402
 
@@ -118,17 +118,7 @@ def best_heatmap(cfg: SweepConfig, results: list[dict], path: Path, metric: str 
         label = ", ".join(f"{k}={_short(cfg.grid[k][i])}" for k, i in zip(rest, combo, strict=True))
         ax.set_title(("best denoiser, elevation " + metric) + (f"\n{label}" if label else ""), fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=110)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    finally:
-        plt.close(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())  # the sweep folder is added to, not swapped: file by file

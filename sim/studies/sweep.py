@@ -53,6 +53,7 @@ from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
+from sim.core.outdir import check_out_dir, ensure_output_dir
 from sim.core.trace import AXES
 from sim.studies.sweep_exec import LocalPool, RayTasks, check_memory
 from sim.studies.sweep_identity import code_fingerprint, identity_id, point_identity, summary
@@ -375,6 +376,7 @@ def run_sweep(
     store_path = (path.parent / cfg.store).resolve() if cfg.store else Path(out) / "points.jsonl"
     check_store(store_path, path)
     _check_writable(path, Path(out), store_path)
+    check_out_dir(out, [path])  # a folder that is not losim's is refused before any work
     probe_lock(store_path)
     stored = {} if fresh else read_store(store_path)
     todo = [p for p in pts if p.point_id not in stored]
@@ -395,7 +397,7 @@ def run_sweep(
         if refusals:
             raise refusals[min(refusals)]
         fault_point("sweep:validated")
-        Path(out).mkdir(parents=True, exist_ok=True)
+        ensure_output_dir(out, [path])  # created and marked as losim's
         with Store(store_path) as st:
             fault_point("sweep:store-opened")
             if fresh:

@@ -5,8 +5,8 @@ asks the kernel to kill each worker when the sweep process dies
 (:func:`sim.core.lifecycle.die_with_parent`), so a ``SIGKILL`` of ``losim sweep`` leaves no
 worker; an aborted sweep kills its workers rather than wait for their points.  ``ray``:
 ``ray.remote`` tasks on the cluster at ``address``, or on a local cluster that
-``ray.init`` starts and :meth:`RayTasks.__exit__` shuts down (a ``SIGKILL`` of the sweep takes
-that local cluster down too: Ray's own fate sharing).
+:func:`sim.core.raycluster.start_ray` starts under a watchdog and :meth:`RayTasks.__exit__`
+stops (a ``SIGKILL`` of the sweep takes that local cluster down too: the watchdog ends it).
 """
 
 from __future__ import annotations
@@ -85,11 +85,9 @@ class RayTasks:
         self.started = False
 
     def __enter__(self) -> RayTasks:
-        import ray
+        from sim.core.raycluster import start_ray  # a local cluster under a watchdog: it dies with us
 
-        if not ray.is_initialized():
-            ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
-            self.started = True
+        self.started = start_ray(self.address)
         return self
 
     def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
@@ -104,6 +102,6 @@ class RayTasks:
 
     def __exit__(self, *exc: object) -> None:
         if self.started:
-            import ray
+            from sim.core.raycluster import stop_ray
 
-            ray.shutdown()
+            stop_ray()

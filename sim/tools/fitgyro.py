@@ -25,6 +25,7 @@ the round trip are :mod:`sim.tools.gyro_fit`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import re
@@ -32,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 
-from models.base.errors import ScenarioError
 from models.base.yamlio import dump_yaml
 from models.characterisation import allan_deviation, allan_fit
 from models.characterisation.allan_fit import AllanFit
@@ -336,12 +336,16 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
     return paths + _plots(fit, out, name)
 
 
-def preset_name(file: Path, column: str) -> str:
-    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``."""
+def preset_name(file: Path, column: str, limit: int = 80) -> str:
+    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``; a longer
+    one than ``limit`` is cut, with 8 hex digits of its hash (file names are at most 255 bytes)."""
     stem = Path(file).name
     for ext in (".gz", ".csv"):
         stem = stem.removesuffix(ext)
-    return re.sub(r"[^A-Za-z0-9_\-]+", "_", f"{stem}_{column}")
+    name = re.sub(r"[^A-Za-z0-9_\-]+", "_", f"{stem}_{column}")
+    if len(name) <= limit:
+        return name
+    return name[: limit - 9] + "-" + hashlib.sha256(f"{stem}_{column}".encode()).hexdigest()[:8]
 
 
 def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Path) -> int:
@@ -358,7 +362,8 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     units
         ``"dps"`` (deg/s) or ``"rps"`` (rad/s) of the column.
     out
-        Output folder (created).
+        Output folder, written atomically (replaced whole when everything is written, see
+        :func:`sim.core.atomic.atomic_dir`).
 
     Returns
     -------
@@ -368,17 +373,21 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     Raises
     ------
     ScenarioError
-        For bad input (see :func:`read_record`); ``--out`` naming a file.
+        For bad input (see :func:`read_record`); an ``out`` that
+        :func:`sim.core.outdir.check_out_dir` refuses.
     """
+    from sim.core.outdir import check_out_dir
+    from sim.core.results import atomic_dir
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(out, "--out", "exists and is not a folder")
+    check_out_dir(out, [file])  # before any work
     rec = read_record(Path(file), column, sample_hz, units)
     fit = fit_record(rec, float(sample_hz))
     ieee, _ = preset_dicts(fit)
     rt = round_trip(fit, ieee)
     name = preset_name(file, column)
-    paths = write_outputs(fit, out, name, rt)
+    with atomic_dir(out) as tmp:  # the presets never without their report and plots
+        paths = [out / p.relative_to(tmp) for p in write_outputs(fit, tmp, name, rt)]
     tmin, amin = fit.allan.allan_minimum
     tr = fit.allan.terms
     print(

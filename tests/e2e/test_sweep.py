@@ -231,7 +231,9 @@ def test_ray_sweep_end_to_end(tmp_path: Path) -> None:
     tmpdir = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: AF_UNIX path limits
     port = 26379 + os.getpid() % 1000
     env = _env(tmp_path)
-    start = subprocess.run(
+    # the head in a session of its own, so the clean-up ends this cluster only (`ray stop
+    # --force` would kill every Ray process on the machine, a parallel test's included)
+    head = subprocess.Popen(
         [
             ray_bin,
             "start",
@@ -243,12 +245,14 @@ def test_ray_sweep_end_to_end(tmp_path: Path) -> None:
             "--disable-usage-stats",
         ],
         env=env,
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=180,
+        start_new_session=True,
     )
-    assert start.returncode == 0, start.stderr
     try:
+        _, err = head.communicate(timeout=180)
+        assert head.returncode == 0, err
         sw = _sweep_file(tmp_path, {NZ: [15, 25]}, ["none", "lowpass:cutoff_hz=300"])
         args = ["--executor", "ray", "--address", f"127.0.0.1:{port}", "--out", str(tmp_path / "o")]
         p = subprocess.run([LOSIM, "sweep", str(sw), *args], env=env, capture_output=True, text=True, timeout=600)
@@ -256,7 +260,9 @@ def test_ray_sweep_end_to_end(tmp_path: Path) -> None:
         recs = read_store(tmp_path / "o" / "points.jsonl")
         assert set(recs) == set(_ids(sw)) and all(r["n_ok"] == 2 for r in recs.values())
     finally:
-        subprocess.run([ray_bin, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        from sim.core.raycluster import _kill_session
+
+        _kill_session(head.pid)  # every process of the head's session
         shutil.rmtree(tmpdir, ignore_errors=True)
 
 
