@@ -196,7 +196,8 @@ def test_an_output_folder_that_cannot_be_written_is_refused_first(tmp_path: Path
     sw = _sweep_file(tmp_path, {NZ: [15]})
     (tmp_path / "file").write_text("x")
     r = _sweep_cli([str(sw), "--out", str(tmp_path / "file" / "out")])
-    assert r.exit_code == 2 and r.stderr.strip() == f"losim: {sw}: --out: {tmp_path / 'file'} is not a folder"
+    dest, anc = tmp_path / "file" / "out", tmp_path / "file"
+    assert r.exit_code == 2 and r.stderr.strip() == f"losim: {dest}: --out: {anc} is a file, not a folder"
     assert (tmp_path / "file").read_text() == "x"
 
 
