@@ -17,7 +17,9 @@ losim replaces its output folder whole, so it refuses, before any work, a folder
 * exists and is not a folder (a file, a device...);
 * is ``/``, the current folder or one of its parents;
 * exists, is not empty and has no marker file :data:`MARKER` (every folder losim writes
-  has one): a folder losim did not write is never replaced nor added to;
+  has one): a folder losim did not write is never replaced nor added to (a folder that an
+  older losim wrote, without the marker, is recognised by its summary file, one of
+  :data:`LEGACY_SUMMARIES`, with nothing but files beside it);
 * holds one of the command's input files (the scenario, a CSV), which the replacement
   would delete;
 * cannot be created: a parent is a file, not writable, or a path component is longer than
@@ -77,9 +79,24 @@ def default_out(name: str, suffix: str = "") -> Path:
     return OUT_ROOT / safe_component(f"{name}{suffix}")
 
 
+#: The summary file of each command's output folder as losim wrote it before the marker
+#: existed (run, compare, analyze, denoise, sweep): such a folder is still losim's to replace.
+LEGACY_SUMMARIES = ("metrics.json", "summary.json", "analyze.json", "denoise.json", "points.csv")
+
+
 def is_losim_output(folder: str | Path) -> bool:
-    """Whether ``folder`` carries losim's marker file."""
-    return (Path(folder) / MARKER).is_file()
+    """Whether ``folder`` carries losim's marker file, or (written by a losim from before
+    the marker) one of :data:`LEGACY_SUMMARIES` beside nothing but files."""
+    folder = Path(folder)
+    if (folder / MARKER).is_file():
+        return True
+    try:
+        with os.scandir(folder) as it:
+            entries = list(it)
+    except OSError:
+        return False
+    names = {e.name for e in entries}
+    return bool(names.intersection(LEGACY_SUMMARIES)) and all(e.is_file(follow_symlinks=False) for e in entries)
 
 
 def _is_empty(folder: Path) -> bool:

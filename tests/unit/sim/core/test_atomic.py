@@ -180,3 +180,23 @@ def _umask() -> int:
     mask = os.umask(0o22)
     os.umask(mask)
     return mask
+
+
+def test_a_folder_an_older_losim_wrote_is_still_replaced(tmp_path: Path) -> None:
+    """Before the marker: a summary file beside nothing but files is losim's folder; a
+    summary file beside a sub-folder, or other files alone, is not."""
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "metrics.json").write_text("{}")
+    (old / "recording.rrd").write_bytes(b"RRF2")
+    with atomic_dir(old) as tmp:
+        (tmp / "metrics.json").write_text('{"new": true}')
+    assert sorted(os.listdir(old)) == [MARKER, "metrics.json"]
+    for name, extra in (("sub", "folder"), ("notes", None)):
+        other = tmp_path / name
+        other.mkdir()
+        (other / ("metrics.json" if extra else "notes.txt")).write_text("{}")
+        if extra:
+            (other / "data").mkdir()
+        with pytest.raises(ScenarioError, match="did not write"), atomic_dir(other):
+            pass
