@@ -16,8 +16,15 @@ import numpy as np
 import typer
 
 from models.base.errors import ScenarioError
+from sim.cli_contract import LosimGroup
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="losim: closed-loop LOS stabilization simulator")
+app = typer.Typer(
+    cls=LosimGroup,
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="losim: closed-loop LOS stabilization simulator",
+)
 
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: a.b.c=value (YAML value).")]
 
@@ -150,9 +157,11 @@ def bench(
         _fail(_one_line(exc, scenario))
 
 
-def main() -> None:  # pragma: no cover - entry point convenience
+def main() -> None:
+    """The console script ``losim`` (and ``python -m sim.cli``): the app with its exit-code
+    contract (``sim.cli_contract``); warnings of the libraries are not the user's business."""
     os.environ.setdefault("PYTHONWARNINGS", "ignore")
-    app()
+    app(prog_name="losim")
     sys.exit(0)
 
 
@@ -271,3 +280,7 @@ def analyze(
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     raise typer.Exit(code)
+
+
+if __name__ == "__main__":
+    main()
