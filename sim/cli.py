@@ -7,6 +7,7 @@ writes its metrics with ``status: diverged`` and exits with code 1.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -28,6 +29,31 @@ app = typer.Typer(
 
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: a.b.c=value (YAML value).")]
 
+#: Caps on the command line's counts (docs/errors.md, "Limits"): a batch is one MuJoCo
+#: Batch in one process, a sweep's pool one process per worker on this machine.
+MAX_SEEDS = 10_000
+MAX_WORKERS = 64
+MAX_REPEATS = 1_000
+
+
+def _positive_finite(value: float | None) -> float | None:
+    """An option that must be a finite number > 0 (click's ranges let NaN through)."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise typer.BadParameter(f"must be a finite number > 0, got {value:g}")
+    return value
+
+
+def _port(value: int) -> int:
+    if not 1 <= value <= 65535:
+        raise typer.BadParameter(f"a TCP port is 1..65535, got {value}")
+    return value
+
+
+def _nonempty(value: str | None) -> str | None:
+    if value is not None and not value.strip():
+        raise typer.BadParameter("must not be empty")
+    return value
+
 
 def _fail(msg: str, code: int = 2) -> NoReturn:
     one_line = " ".join(str(msg).split())  # a message with newlines still ends as ONE line
@@ -47,10 +73,21 @@ def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = 
     ends the command with one line."""
     from filters.spec import SpecError, split_denoiser_specs
 
+    def fail(msg: str) -> NoReturn:
+        _fail(ScenarioError(file, option, msg).one_line() if file is not None else f"{option}: {msg}")
+
     try:
-        return split_denoiser_specs(text)
+        specs = split_denoiser_specs(text)
     except SpecError as exc:
-        _fail(ScenarioError(file, option, str(exc)).one_line() if file is not None else f"{option}: {exc}")
+        fail(str(exc))
+    if not specs:
+        fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
+    seen: set[str] = set()
+    for spec in specs:
+        if spec in seen:
+            fail(f"'{spec}' is given twice")
+        seen.add(spec)
+    return specs
 
 
 def _one_line(exc: Exception, scenario: Path) -> str:
@@ -88,7 +125,9 @@ def run(
     scenario: Path,
     set_: SetOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
-    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Number of seeds (runs) in the batch.")] = 1,
+    seeds: Annotated[
+        int, typer.Option("--seeds", min=1, max=MAX_SEEDS, help="Number of seeds (runs) in the batch.")
+    ] = 1,
 ) -> None:
     """Run SCENARIO: print its table, write DIR/metrics.json and DIR/recording.rrd."""
     from sim.output.run_report import run_and_write
@@ -104,30 +143,40 @@ def run(
 def view(
     path: Path,
     web: Annotated[bool, typer.Option("--web", help="Serve the web viewer on 127.0.0.1.")] = False,
-    web_port: Annotated[int, typer.Option(help="Web viewer port.")] = 9090,
-    grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.")] = 9876,
+    web_port: Annotated[int, typer.Option(help="Web viewer port.", callback=_port)] = 9090,
+    grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.", callback=_port)] = 9876,
 ) -> None:
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
     from sim.output import viewer
 
+    if path.is_dir():
+        _fail(f"{path}: is a folder, not a recording (.rrd)")
     if not path.is_file():
         _fail(f"{path}: no such recording")
+    if not os.access(path, os.R_OK):
+        _fail(f"{path}: no permission to read the recording")
+    if web and web_port == grpc_port:
+        _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
     raise typer.Exit(viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port))
 
 
 @app.command()
 def bench(
     scenario: Annotated[Path, typer.Option(help="Scenario to time.")] = Path("scenarios/quickstart.yaml"),
-    duration_s: Annotated[float, typer.Option(help="Simulated time per measurement, s.")] = 10.0,
-    repeats: Annotated[int, typer.Option(help="Repeats; the best is kept.")] = 3,
+    duration_s: Annotated[
+        float, typer.Option(help="Simulated time per measurement, s.", callback=_positive_finite)
+    ] = 10.0,
+    repeats: Annotated[int, typer.Option(min=1, max=MAX_REPEATS, help="Repeats; the best is kept.")] = 3,
     batch_scenario: Annotated[Path, typer.Option(help="Scenario of the batch throughput measurement.")] = Path(
         "scenarios/compare_paper.yaml"
     ),
     batch_denoisers: Annotated[str, typer.Option(help="Denoisers of the batch measurement.")] = (
         "none,lowpass,wavelet-causal,kalman-ar2:from_gyro=true"
     ),
-    batch_runs: Annotated[int, typer.Option(help="Seeds in the batch (0: skip).")] = 64,
-    batch_duration_s: Annotated[float, typer.Option(help="Simulated time of the batch, s.")] = 4.0,
+    batch_runs: Annotated[int, typer.Option(min=0, max=MAX_SEEDS, help="Seeds in the batch (0: skip).")] = 64,
+    batch_duration_s: Annotated[
+        float, typer.Option(help="Simulated time of the batch, s.", callback=_positive_finite)
+    ] = 4.0,
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
@@ -171,7 +220,9 @@ def compare(
     denoisers: Annotated[
         str, typer.Option("--denoisers", help="Comma-separated names; name:param=value sets a parameter.")
     ] = "none,lowpass",
-    seeds: Annotated[int, typer.Option("--seeds", min=2, help="Seeds per denoiser (common random numbers).")] = 8,
+    seeds: Annotated[
+        int, typer.Option("--seeds", min=2, max=MAX_SEEDS, help="Seeds per denoiser (common random numbers).")
+    ] = 8,
     set_: SetOpt = None,
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).")] = None,
     configs: Annotated[
@@ -198,7 +249,7 @@ def sweep(
     sweep_file: Path,
     executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
     address: Annotated[str | None, typer.Option("--address", help="Ray cluster address.")] = None,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Local worker processes.")] = 2,
+    workers: Annotated[int, typer.Option("--workers", min=1, max=MAX_WORKERS, help="Local worker processes.")] = 2,
     out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
 ) -> None:
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
@@ -226,8 +277,10 @@ def sweep(
 @app.command("fit-gyro")
 def fit_gyro(
     file: Path,
-    column: Annotated[str, typer.Option("--column", help="Rate column to fit.")],
-    sample_hz: Annotated[float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.")],
+    column: Annotated[str, typer.Option("--column", help="Rate column to fit.", callback=_nonempty)],
+    sample_hz: Annotated[
+        float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.", callback=_positive_finite)
+    ],
     units: Annotated[str, typer.Option("--units", help="dps (deg/s) or rps (rad/s).")] = "dps",
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/fit-gyro"),
 ) -> None:
@@ -246,8 +299,12 @@ def denoise(
     files: Annotated[
         list[Path] | None, typer.Argument(help="Gyro recordings; none = the synthetic study only.")
     ] = None,
-    column: Annotated[str, typer.Option("--column", help="Rate column of the recordings.")] = "gyro_x_dps",
-    sample_hz: Annotated[float, typer.Option("--sample-hz", help="Sample rate of the recordings, Hz.")] = 100.0,
+    column: Annotated[
+        str, typer.Option("--column", help="Rate column of the recordings.", callback=_nonempty)
+    ] = "gyro_x_dps",
+    sample_hz: Annotated[
+        float, typer.Option("--sample-hz", help="Sample rate of the recordings, Hz.", callback=_positive_finite)
+    ] = 100.0,
     units: Annotated[str, typer.Option("--units", help="dps or rps.")] = "dps",
     denoisers: Annotated[str, typer.Option("--denoisers", help="Comma-separated denoisers (name:param=value).")] = (
         "kalman-ar2,wavelet,wavelet-causal,kalman-colored"
