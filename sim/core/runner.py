@@ -103,9 +103,7 @@ class SimResult:
             volt = rr / kk * out + kk * w_true
         from sim.core.metrics import los_error_rad
 
-        los = los_error_rad(
-            self.quat[:nd, i : i + 1], self.cmd[:nd], self.built.scenario.control_hz
-        )[:, 0]
+        los = los_error_rad(self.quat[:nd, i : i + 1], self.cmd[:nd], self.built.scenario.control_hz)[:, 0]
         return RunTrace(
             time_s=self.time_s[: self.n_done],
             rate_true_dps=d(w_true),
@@ -205,13 +203,14 @@ def simulate(
         u_view = s[:, :, lay.prev["drive_prev"]] if den.needs_input and "drive_prev" in lay.prev else None
         if den.needs_input and u_view is None:
             u_view = np.zeros((n, 2))
+    watch = _InstabilityWatch(b, scn.control_hz, rec, lay.record["drive"], base)
     live: np.ndarray | None = None  # ids still running (None: all)
     n_dead = 0
     k = 0
     k_done = n_ticks
-    chunk = 256
+    chunk = 32  # ticks between the checks of MuJoCo's warnings (their tick is known to within it)
     while k < n_ticks:
-        k1 = min(n_ticks, k + chunk)
+        k0, k1 = k, min(n_ticks, k + chunk)
         try:
             if py is None:
                 while k < k1:
@@ -235,6 +234,7 @@ def simulate(
                     status[i] = k
                     reasons[i] = f"MuJoCo: {b.error(i)}"
             k += 1
+        watch.check(k0, k, status, reasons)
         dead = status >= 0
         for i in np.nonzero(dead)[0]:
             if int(i) not in reasons:
@@ -252,3 +252,68 @@ def simulate(
         if progress is not None:
             progress(k, n_ticks)
     return SimResult(built, seeds, rec, gerr, cmd, status, reasons, n_done=k_done)
+
+
+#: MuJoCo's warnings that mean the simulation blew up (``mjtWarning``: bad qpos, qvel, qacc,
+#: ctrl, contiguous); MuJoCo then resets that simulation to the model's initial state and
+#: goes on, so a run that raised one is over (diverged), not "ok" from zeros.
+_BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL) + 1)
+
+
+class _InstabilityWatch:
+    """Ends a run whose MuJoCo simulation raised an instability warning.
+
+    MuJoCo does not raise on a blow-up: it warns, and for a bad position, velocity or
+    acceleration resets the simulation to the model's initial state (for a bad control it
+    zeroes the controls) and goes on.  The batch's per-simulation warning counters
+    (``Batch.warning``, ``(nsim, mjNWARNING, 2)``: last info, count) are read once per
+    chunk of ticks, not per tick (the per-tick budget), so the run ends at the chunk's first
+    tick, with the interval in its reason; the interval is narrowed, after a reset, by the
+    simulation's clock, which restarted at zero at the last reset (a reset also clears the
+    counters, so repeated resets count once), and for a bad control it is exact: the first
+    tick of the chunk whose motor drive or base-servo command is NaN, Inf or beyond
+    MuJoCo's ``mjMAXVAL`` (1e10).
+    """
+
+    _MAXVAL = 1e10
+
+    def __init__(self, b: mjbatch.Batch, control_hz: float, rec: np.ndarray, drive_col: int, base: np.ndarray) -> None:
+        self._warn = b.warning
+        self._time = b.bind("time")
+        self._hz = float(control_hz)
+        self._rec, self._drive, self._base = rec, drive_col, base
+        self._seen = self._warn[:, _BAD_WARNINGS, 1].copy()
+
+    def _tick(self, i: int, k0: int, k: int, ctrl: bool) -> tuple[int, int]:
+        """The ticks ``(first, last)`` between which run ``i`` became unstable in ``k0 .. k-1``."""
+        if ctrl:
+            u = np.concatenate([self._rec[k0:k, i, self._drive : self._drive + 2], self._base[k0:k, i]], axis=1)
+            bad = np.nonzero(~(np.abs(u) <= self._MAXVAL).all(axis=1))[0]
+            if bad.size:
+                return k0 + int(bad[0]), k0 + int(bad[0])
+        t = float(self._time[i])
+        if t < (k - 0.5) / self._hz:  # the clock restarted at zero at the last reset
+            return k0, max(k0, min(k - 1, k - math.ceil(t * self._hz - 1e-9)))
+        return k0, k - 1
+
+    def check(self, k0: int, k: int, status: np.ndarray, reasons: dict[int, str]) -> None:
+        """Mark every live run whose bad-state warnings rose in ticks ``k0 .. k-1`` diverged."""
+        counts = self._warn[:, _BAD_WARNINGS, 1]
+        rose = np.nonzero((counts > self._seen).any(axis=1) & (status < 0))[0]
+        if rose.size == 0:
+            return
+        for i in (int(x) for x in rose):
+            w = int(np.argmax(counts[i] > self._seen[i]))
+            name = mujoco.mjtWarning(_BAD_WARNINGS.start + w).name
+            what = name.removeprefix("mjWARN_BAD").lower()
+            index = int(self._warn[i, _BAD_WARNINGS.start + w, 0])
+            first, last = self._tick(i, k0, k, what == "ctrl")
+            status[i] = first
+            done = "reset it" if what != "ctrl" else "zeroed the controls"
+            t0, t1 = first / self._hz, last / self._hz
+            when = f"at t = {t0:.4f} s" if first == last else f"between t = {t0:.4f} and {t1:.4f} s"
+            reasons[i] = (
+                f"MuJoCo: NaN, Inf or huge value in {what} (index {index}, {name}): the simulation "
+                f"became unstable {when} and MuJoCo {done}"
+            )
+        self._seen = counts.copy()

@@ -82,3 +82,32 @@ def test_mujoco_failure_in_one_run(built, monkeypatch) -> None:
     assert both.status[1] == -1
     # the surviving run was controlled and recorded on every tick, as alone
     assert np.array_equal(both.rec[:, 1], alone.rec[:, 0])
+
+
+@pytest.mark.parametrize(
+    ("rate", "warning", "lo", "hi"),
+    [(1e300, "mjWARN_BADCTRL", 400, 400), (1e9, "mjWARN_BADQACC", 384, 400)],
+    ids=["bad-ctrl", "bad-qacc-reset"],
+)
+def test_mujoco_instability_ends_the_run_diverged(built, monkeypatch, rate, warning, lo, hi) -> None:
+    """A base rate of ``rate`` from tick 400 in run 0 only: MuJoCo does not raise, it warns
+    and zeroes the controls (1e300: beyond mjMAXVAL) or resets that simulation to its
+    initial state (1e9: a huge acceleration) and goes on.  The run must end diverged, at
+    the tick (bad control) or within the check interval before it (reset), with MuJoCo's
+    warning named, not go on from zeros as "ok"; the other run is untouched."""
+    real = runner.base_motion
+
+    def blown(*a, **kw):
+        bm = real(*a, **kw)
+        if bm.rate_rad_s.shape[1] > 1:
+            bm.rate_rad_s[400:, 0, 1] = rate
+        return bm
+
+    alone = simulate(built, [6])
+    monkeypatch.setattr(runner, "base_motion", blown)
+    both = simulate(built, [5, 6])
+    assert lo <= both.status[0] <= hi, both.status
+    assert both.reasons[0].startswith("MuJoCo: NaN, Inf or huge value"), both.reasons
+    assert warning in both.reasons[0]
+    assert both.status[1] == -1
+    assert np.array_equal(both.rec[:, 1], alone.rec[:, 0])
