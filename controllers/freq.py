@@ -45,6 +45,10 @@ __all__ = [
     "BANDWIDTH_LEVEL",
 ]
 
+#: :func:`freq_resp` of a system with more states than this goes through the Schur form of
+#: :func:`freq_resp_batch` (the same response to rounding, far cheaper for delay chains).
+SCHUR_ABOVE_STATES = 32
+
 #: Level of the closed-loop bandwidth, re unit gain: -3.0103 dB.
 BANDWIDTH_LEVEL = 1.0 / math.sqrt(2.0)
 
@@ -76,6 +80,11 @@ def freq_resp(sys: control.StateSpace, w_rad_s: np.ndarray | Sequence[float], ch
     n = a.shape[0]
     if n == 0:
         return np.full(z.shape, d[0, 0], dtype=complex)
+    if n > SCHUR_ABOVE_STATES:
+        # a long delay chain (gyro latency): one Schur form, then O(n^2) per frequency
+        # instead of an O(n^3) solve each; small systems keep the solve, bit for bit
+        w = np.atleast_1d(np.asarray(w_rad_s, float))
+        return freq_resp_batch(sys, w / (2 * math.pi))[:, 0, 0]
     eye = np.eye(n)
     out = np.empty(z.shape, complex)
     for i0 in range(0, z.size, chunk):

@@ -12,12 +12,15 @@ Variants are :meth:`Resolved.replace` (never YAML strings).  It is frozen and pi
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from dataclasses import replace as _replace
 from functools import cached_property
 from pathlib import Path
 
 import mujoco
+import numpy as np
 from pydantic import ValidationError
 
 from controllers.blocks.amplifier import amplifier_block
@@ -39,6 +42,7 @@ from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_signal
 from models.motor import resolve_motor
 from sim.core import kernel
+from sim.core.limits import check_scenario
 from sim.core.scenario import Scenario
 
 __all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
@@ -143,6 +147,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     """
     file = Path(file) if file is not None else None
     gyro = resolve_gyro(scn.gyro, file)
+    check_scenario(scn, gyro.latency_s, gyro.startup_calibration_s, file)
     motors, peaks = _motor_params(scn, file)
     amp = scn.motor.amplifier
     signal = gyro_signal(gyro, scn.control_hz)
@@ -224,18 +229,21 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
                 f"(10x the loop frequency); control_hz is {scn.control_hz:g}",
             )
         for i, axis in enumerate(AXES):
-            kp[i], ki[i] = design_pi(loop_of(i, axis, blocks), spec)
+            with _linear_model(file, "controller.closed_loop", axis):
+                kp[i], ki[i] = design_pi(loop_of(i, axis, blocks), spec)
         blocks = blocks_with(kp, ki)
     loops, reports = {}, {}
     for i, axis in enumerate(AXES):
         loop = loop_of(i, axis, blocks)
         if design:
             try:
-                reports[axis] = check_design(loop, ctl.closed_loop, axis)
+                with _linear_model(file, "controller.closed_loop", axis):
+                    reports[axis] = check_design(loop, ctl.closed_loop, axis)
             except DesignError as exc:
                 raise ScenarioError(file, "controller.closed_loop", str(exc).split(": ", 1)[1]) from None
         elif ctl.closed_loop is None:
-            reports[axis] = loop.report()
+            with _linear_model(file, f"controller.gains.{axis}", axis):
+                reports[axis] = loop.report()
         # else: gains to be pinned (design=False), no report of the zero-gain placeholder
         loops[axis] = loop
     out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
@@ -284,3 +292,21 @@ def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
         except ValueError as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
     return tuple(out)
+
+
+@contextmanager
+def _linear_model(file: Path | None, key: str, axis: str) -> Iterator[None]:
+    """The linear model of an axis whose numbers overflow (gains of 1e300, a plant of
+    extreme constants) is refused as the input that made it, not left as a LinAlgError."""
+    try:
+        with np.errstate(all="ignore"):
+            yield
+    except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError, FloatingPointError) as exc:
+        if isinstance(exc, (DesignError, ScenarioError)):
+            raise
+        raise ScenarioError(
+            file,
+            key,
+            f"the linear model of the {axis} loop cannot be evaluated with these numbers "
+            f"({type(exc).__name__}: {' '.join(str(exc).split())[:120]}); they overflow float64",
+        ) from None

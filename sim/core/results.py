@@ -89,8 +89,6 @@ def predictions(res: SimResult) -> dict[str, dict[str, float]]:
     return out
 
 
-
-
 def _general_predictions(res: SimResult, out: dict[str, dict[str, float]]) -> None:
     """The general linear-model predictions (``controllers.predict``): every metric but the
     peak, from the scenario's gyro noise PSD and base-motion PSD, for an LTI (or no)

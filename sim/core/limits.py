@@ -1,0 +1,150 @@
+"""The stated limits of a run, checked up front (``docs/errors.md``, "Limits").
+
+Two kinds:
+
+* **caps** on what one stage can do in bounded time: the run length in ticks
+  (:data:`MAX_TICKS`, so that every tick count is an exact integer), the gyro latency in
+  control ticks (:data:`MAX_LATENCY_TICKS`: the linear model carries one delay state per
+  tick of latency, and the gain design, margins and prediction cost grows with the cube of
+  its states: 0.2 s at 1 kHz took 13 s, 5 s never finished);
+* **memory**: :func:`estimate_run_bytes` is the one place that says what a batch needs
+  (the runner holds every tick of every run in memory until the metrics are computed;
+  when it streams, only this function changes), and :func:`check_run` refuses a run whose
+  estimate exceeds :data:`MEMORY_FRACTION` of the memory the machine has available
+  (``MemAvailable`` of ``/proc/meminfo``, else the physical memory).
+
+Each refusal is a :class:`~models.base.errors.ScenarioError` naming the file, the key that
+makes the run big, the estimate or the cap, and what the machine has.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from models.base.errors import ScenarioError
+
+__all__ = [
+    "MAX_TICKS",
+    "MAX_LATENCY_TICKS",
+    "MEMORY_FRACTION",
+    "MemoryEstimate",
+    "available_memory_bytes",
+    "check_scenario",
+    "estimate_run_bytes",
+    "check_run",
+]
+
+#: Ticks of a run (and of the gyro's start-up calibration), at most: 2^40 (35 years at 1 kHz).
+MAX_TICKS = 2**40
+#: Gyro latency in control ticks (``gyro.latency_s * control_hz``), at most.
+MAX_LATENCY_TICKS = 64
+#: Share of the available memory one run may plan to use.
+MEMORY_FRACTION = 0.8
+
+# bytes, measured on quickstart-like scenarios (tracemalloc and peak RSS), rounded up:
+_FIXED = 128 * 2**20  # the prediction's grids, MuJoCo's batch, the kernel's buffers
+_PER_RUN_TICK = 8 * (2 + 6 + 12 + 64)  # gyro error, base motion (+ its synthesis), metrics' work arrays
+_PER_TICK = 16 + 1024  # the command; the recorded run's trace and its rerun columns (if recording)
+_PER_NOISE_SAMPLE = 128  # the gyro error's synthesis at the physics rate (one run and axis at a time)
+
+
+def _gib(x: float) -> str:
+    return f"{x / 2**30:.3g} GiB" if x >= 2**30 else f"{x / 2**20:.3g} MiB"
+
+
+def available_memory_bytes() -> int:
+    """What the machine can give a new allocation: ``MemAvailable`` (Linux), else the
+    physical memory (``os.sysconf``)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
+        return 2**63
+
+
+def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | None) -> None:
+    """The caps that hold before anything is built (:data:`MAX_TICKS`,
+    :data:`MAX_LATENCY_TICKS`); ``latency_s`` and ``calibration_s`` from the resolved gyro
+    (a preset may set them).  Raises :class:`ScenarioError`."""
+    fc = float(scn.control_hz)
+    for key, seconds in (("duration_s", scn.duration_s), ("gyro.startup_calibration_s", calibration_s)):
+        ticks = seconds * fc
+        if not ticks <= MAX_TICKS:
+            raise ScenarioError(
+                file,
+                key,
+                f"{seconds:g} s is {ticks:.3g} ticks at control_hz {fc:g}; at most {MAX_TICKS:.4g} ticks "
+                f"({MAX_TICKS / fc:.4g} s) are allowed (docs/errors.md, Limits)",
+            )
+    lat = latency_s * fc
+    if lat > MAX_LATENCY_TICKS + 1e-9:
+        raise ScenarioError(
+            file,
+            "gyro.latency_s",
+            f"{latency_s:g} s is {lat:.4g} control ticks; at most {MAX_LATENCY_TICKS} "
+            f"({MAX_LATENCY_TICKS / fc:g} s at control_hz {fc:g}): the linear model (gain design, margins, "
+            f"prediction) has one delay state per tick and its cost grows with the cube of its states",
+        )
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """What a batch needs, bytes: ``total`` and ``parts`` by the scenario key that drives it."""
+
+    total: int
+    parts: dict[str, int]
+    n_ticks: int
+    n_runs: int
+
+
+def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
+    """The peak memory of :func:`sim.core.runner.simulate` and the metrics and recording after
+    it, for ``n_runs`` runs of the resolved scenario ``built`` (``sim.core.resolve.Resolved``).
+
+    Today every tick is held: the record ``(ticks, runs, columns)``, the gyro error and the
+    base motion per run, the metrics' work arrays, the recorded run's trace; the gyro error
+    is synthesised at the physics rate over the run, its start-up calibration and its
+    latency, one run and axis at a time.
+    """
+    from sim.core.resolve import N_SENSOR
+
+    scn = built.scenario
+    n = int(scn.n_ticks)
+    n_sub = int(scn.n_sub)
+    fc = float(scn.control_hz)
+    cols = built.layout.n_rec_base + (N_SENSOR if full_record else 0)
+    per_tick = _PER_TICK if scn.output.recording else 16
+    run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols)) + n * n_sub * _PER_NOISE_SAMPLE
+    cal = math.ceil(built.gyro.startup_calibration_s * fc) * n_sub * _PER_NOISE_SAMPLE
+    lat = math.ceil(built.gyro.latency_s * fc) * n_sub * _PER_NOISE_SAMPLE
+    parts = {"duration_s": run_part, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
+    return MemoryEstimate(_FIXED + sum(parts.values()), parts, n, n_runs)
+
+
+def check_run(built, n_runs: int, full_record: bool, available: int | None = None) -> MemoryEstimate:
+    """Refuse (:class:`ScenarioError`) a batch whose :func:`estimate_run_bytes` exceeds
+    :data:`MEMORY_FRACTION` of ``available`` (default :func:`available_memory_bytes`)."""
+    est = estimate_run_bytes(built, n_runs, full_record)
+    have = available_memory_bytes() if available is None else int(available)
+    allowed = MEMORY_FRACTION * have
+    if est.total > allowed:
+        key = max(est.parts, key=est.parts.__getitem__)
+        what = f"{est.n_ticks:,} ticks x {n_runs} run{'s' if n_runs != 1 else ''}"
+        raise ScenarioError(
+            built.file,
+            key,
+            f"the run needs about {_gib(est.total)} of memory ({what}); this machine has {_gib(have)} available "
+            f"and a run may plan to use {MEMORY_FRACTION:.0%} of it ({_gib(allowed)}): shorten the run"
+            + (" or use fewer seeds" if n_runs > 1 else "")
+            + " (docs/errors.md, Limits)",
+        )
+    return est
