@@ -75,19 +75,50 @@ class MetricSetup:
 # -------------------------------------------------------------------- metric weights
 
 
+#: Window lengths (ticks) up to which :func:`_series_wtheta` builds its Gram matrix from the
+#: whole window at once; longer ones accumulate it in chunks of this many samples.
+_GRAM_WHOLE = 2**16
+
+
+def _gram(m: int, order: int) -> np.ndarray:
+    """Gram matrix of ``t^p / p!`` (``p = 2..order``, ``t`` the centred window scaled by
+    ``1/m``) after removing their projection on ``span{1, t}``."""
+    if m <= _GRAM_WHOLE:
+        t = np.arange(m, dtype=float) - (m - 1) / 2.0
+        t = t / m  # scaled: powers stay O(1); x is scaled back below
+        basis = np.stack([np.ones(m), t / np.linalg.norm(t)])
+        basis[0] /= math.sqrt(m)
+        vs = []
+        for p in range(2, order + 1):
+            v = t**p / math.factorial(p)
+            v = v - basis.T @ (basis @ v)
+            vs.append(v)
+        vs = np.array(vs)
+        return vs @ vs.T
+    # a long window: the same quantities from power sums, accumulated in chunks (memory
+    # bounded; v_p = u_p - a_p - b_p t with a_p the mean of u_p and b_p its LS slope on t)
+    ps = list(range(2, order + 1))
+    k = len(ps)
+    s_u = np.zeros(k)
+    s_tu = np.zeros(k)
+    s_uu = np.zeros((k, k))
+    s_tt = 0.0
+    for j0 in range(0, m, _GRAM_WHOLE):
+        t = (np.arange(j0, min(m, j0 + _GRAM_WHOLE), dtype=float) - (m - 1) / 2.0) / m
+        u = np.array([t**p / math.factorial(p) for p in ps])
+        s_u += u.sum(axis=1)
+        s_tu += u @ t
+        s_uu += u @ u.T
+        s_tt += float(t @ t)
+    # sum v_p v_q = sum u_p u_q - m a_p a_q - s_tt b_p b_q, a = s_u / m, b = s_tu / s_tt
+    a = s_u / m
+    b = s_tu / s_tt
+    return s_uu - m * np.outer(a, a) - s_tt * np.outer(b, b)
+
+
 def _series_wtheta(x: np.ndarray, m: int, order: int = 9) -> np.ndarray:
     """``||(I-P) e||^2 / m`` by the Taylor series of ``e_j = exp(i x t_j)`` (small ``m x``)."""
-    t = np.arange(m, dtype=float) - (m - 1) / 2.0
-    t = t / m  # scaled: powers stay O(1); x is scaled back below
-    basis = np.stack([np.ones(m), t / np.linalg.norm(t)])
-    basis[0] /= math.sqrt(m)
-    vs = []
-    for p in range(2, order + 1):
-        v = t**p / math.factorial(p)
-        v = v - basis.T @ (basis @ v)
-        vs.append(v)
-    vs = np.array(vs)
-    gram = vs @ vs.T
+    gram = _gram(m, order)
     ps = np.arange(2, order + 1)
     xs = x * m
     tot = np.zeros_like(xs)
@@ -119,15 +150,36 @@ def jitter_weight(f: np.ndarray, control_hz: float, m: int) -> np.ndarray:
     return np.maximum(out, 0.0) / (4.0 * np.sin(0.5 * x) ** 2)
 
 
+#: Up to this exposure length (ticks) :func:`exposure_weight` sums its FIR term by term (the
+#: shipped scenarios' numbers, bit for bit); above it, the closed form (cost independent of
+#: the length: an exposure of 100 s at 1 kHz summed term by term needed 10^9 exponentials).
+EXPOSURE_FIR_TERMS = 64
+
+
 def exposure_weight(f: np.ndarray, control_hz: float, n_e: int) -> np.ndarray:
     """``W_E(f)``: the exposure residual (error minus its trailing mean over ``n_e``
-    samples) as an FIR on the increments, ``(1/n_e) sum_{l<n_e-1} (n_e-1-l) z^-l``."""
+    samples) as an FIR on the increments, ``(1/n_e) sum_{l<n_e-1} (n_e-1-l) z^-l``.
+
+    With ``N = n_e - 1`` and ``q = z^-1`` the sum is ``(N (1 - q) - q (1 - q^N)) / (1 - q)^2``
+    (an arithmetic-geometric series), evaluated with ``expm1`` for ``1 - q`` and ``1 - q^N``;
+    it agrees with the term-by-term sum to 3e-10 relative at ``n_e = 20000`` (the sum's own
+    rounding), and is used above :data:`EXPOSURE_FIR_TERMS` terms.
+    """
     x = 2 * math.pi * np.asarray(f, float) / control_hz
     if n_e <= 1:
         return np.zeros_like(x)
-    l_ = np.arange(n_e - 1)
-    g = (n_e - 1 - l_) / n_e
-    h = np.exp(-1j * np.multiply.outer(x, l_)) @ g
+    if n_e <= EXPOSURE_FIR_TERMS:
+        l_ = np.arange(n_e - 1)
+        g = (n_e - 1 - l_) / n_e
+        h = np.exp(-1j * np.multiply.outer(x, l_)) @ g
+        return np.abs(h) ** 2
+    big_n = n_e - 1
+    one_q = -np.expm1(-1j * x)
+    one_qn = -np.expm1(-1j * big_n * x)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = (big_n * one_q - np.exp(-1j * x) * one_qn) / (one_q * one_q) / n_e
+    # x = 0 exactly (not on the grids): the FIR's DC gain sum (N - l) / n_e = N (N + 1) / (2 n_e)
+    h = np.where(x == 0, big_n * (big_n + 1) / (2 * n_e), h)
     return np.abs(h) ** 2
 
 

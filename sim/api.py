@@ -357,10 +357,12 @@ class Run:
 
     @property
     def status(self) -> tuple[str, ...]:
+        _ = self._runs  # the metrics may end a run (non-finite metrics are a divergence)
         return tuple("ok" if s < 0 else "diverged" for s in self.result.status)
 
     @property
     def diverged_at_s(self) -> tuple[float | None, ...]:
+        _ = self._runs
         hz = self.scenario.control_hz
         return tuple(None if s < 0 else float(s / hz) for s in self.result.status)
 

@@ -73,7 +73,7 @@ def available_memory_bytes() -> int:
 
 def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | None) -> None:
     """The caps that hold before anything is built (:data:`MAX_TICKS`,
-    :data:`MAX_LATENCY_TICKS`); ``latency_s`` and ``calibration_s`` from the resolved gyro
+    :data:`MAX_LATENCY_TICKS`, an exposure that fits in the run); ``latency_s`` and ``calibration_s`` from the resolved gyro
     (a preset may set them).  Raises :class:`ScenarioError`."""
     fc = float(scn.control_hz)
     for key, seconds in (("duration_s", scn.duration_s), ("gyro.startup_calibration_s", calibration_s)):
@@ -85,6 +85,15 @@ def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | Non
                 f"{seconds:g} s is {ticks:.3g} ticks at control_hz {fc:g}; at most {MAX_TICKS:.4g} ticks "
                 f"({MAX_TICKS / fc:.4g} s) are allowed (docs/errors.md, Limits)",
             )
+    mt = scn.metrics
+    measured = scn.duration_s - mt.warmup_s
+    if mt.exposure_s > measured:
+        raise ScenarioError(
+            file,
+            "metrics.exposure_s",
+            f"{mt.exposure_s:g} s is longer than the measured part of the run (duration_s - metrics.warmup_s "
+            f"= {measured:g} s): no exposure fits in it",
+        )
     lat = latency_s * fc
     if lat > MAX_LATENCY_TICKS + 1e-9:
         raise ScenarioError(

@@ -129,21 +129,25 @@ def run_metrics(res: SimResult) -> list[dict]:
     """metrics.json content for every run of ``res`` (status, per-axis metrics)."""
     scn = res.built.scenario
     n = res.n_done
-    los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
+    with np.errstate(all="ignore"):  # an overflow is reported as such below, not warned
+        los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
     mt = scn.metrics
     ok_len = n / scn.control_hz > mt.warmup_s + mt.window_s
     if ok_len:
-        met = axis_metrics(
-            los,
-            res.signal("w_true")[:n],
-            res.cmd[:n],
-            res.gyro_err[:n],
-            scn.control_hz,
-            mt.warmup_s,
-            mt.window_s,
-            mt.exposure_s,
-        )
+        with np.errstate(all="ignore"):  # an overflow is reported as such below, not warned
+            met = axis_metrics(
+                los,
+                res.signal("w_true")[:n],
+                res.cmd[:n],
+                res.gyro_err[:n],
+                scn.control_hz,
+                mt.warmup_s,
+                mt.window_s,
+                mt.exposure_s,
+            )
     pred = predictions(res)
+    if ok_len:
+        _non_finite_is_divergence(res, met)
     out = []
     for i, seed in enumerate(res.seeds):
         if res.status[i] >= 0:
@@ -157,11 +161,38 @@ def run_metrics(res: SimResult) -> list[dict]:
         axes = {}
         for a, axis in enumerate(AXES):
             d = {k: float(v[i, a]) for k, v in met.items()} if ok_len and res.status[i] < 0 else {}
+            if d and not math.isfinite(d["rate_noise_ratio"]) and d["gyro_noise_var_dps2"] == 0:
+                del d["rate_noise_ratio"]  # eps_V^2 / sigma^2 is not defined without gyro noise
             if pred[axis]:
                 d["predicted"] = dict(pred[axis])
             axes[axis] = d
         out.append({"seed": seed, **status, "axes": axes})
     return out
+
+
+def _non_finite_is_divergence(res: SimResult, met: dict[str, np.ndarray]) -> None:
+    """A run that finished but whose metrics are not finite (its signals stayed finite, but
+    their squares or sums overflow float64: a command or a disturbance of 1e300) is not
+    "ok": it ends diverged here, at its last tick, with the metrics named (``res.status``
+    and ``res.reasons`` updated, so every reader of the run agrees)."""
+    for i in range(len(res.seeds)):
+        if res.status[i] >= 0:
+            continue
+        bad = []
+        for k, v in met.items():
+            for a, axis in enumerate(AXES):
+                x = float(v[i, a])
+                if k == "rate_noise_ratio" and float(met["gyro_noise_var_dps2"][i, a]) == 0:
+                    continue  # not defined without gyro noise: left out, not an overflow
+                if not math.isfinite(x):
+                    bad.append(f"{k} ({axis})")
+        if bad:
+            last = max(res.n_done - 1, 0)
+            res.status[i] = last
+            res.reasons[i] = (
+                f"metrics not finite: {', '.join(bad[:4])}{' ...' if len(bad) > 4 else ''}; the run's signals "
+                f"overflow float64 in the metrics (a command, disturbance or gain far beyond the physical range)"
+            )
 
 
 def write_json(path: Path, data: dict) -> None:
