@@ -25,6 +25,9 @@ _DEG = math.pi / 180.0
 
 # --------------------------------------------------------------------------- CSV profile
 
+#: The largest base-rate profile CSV read, bytes (docs/errors.md, Limits).
+MAX_PROFILE_BYTES = 64 * 2**20
+
 
 def _read_profile(
     prof: RateProfile,
@@ -42,6 +45,14 @@ def _read_profile(
             f"{key}.file",
             f"profile CSV {str(path)!r} not found (a relative path is taken from the "
             f"scenario's folder {str(scenario_dir)!r})",
+        )
+    size = path.stat().st_size
+    if size > MAX_PROFILE_BYTES:
+        raise ScenarioError(
+            path,
+            f"{key}.file",
+            f"{size / 2**20:.4g} MiB; a profile CSV may have at most {MAX_PROFILE_BYTES / 2**20:g} MiB (about a "
+            "million rows: it is parsed row by row with every value checked); resample it more coarsely",
         )
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
@@ -91,9 +102,7 @@ def _read_profile(
                     path, f"{key}.file", f"line {line_no}, column {col!r}: {cell!r} is not a number"
                 ) from None
             if not math.isfinite(x):
-                raise ScenarioError(
-                    path, f"{key}.file", f"line {line_no}, column {col!r}: {cell!r} is not finite"
-                )
+                raise ScenarioError(path, f"{key}.file", f"line {line_no}, column {col!r}: {cell!r} is not finite")
             values[r, c] = x
     t = values[:, 0]
     bad = np.flatnonzero(np.diff(t) <= 0)

@@ -19,7 +19,7 @@ rad, rad/s, s.  See docs/api.md.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
@@ -94,13 +94,22 @@ def resolve(scenario: Scenario | str | Path, sets: Iterable[str] = (), *, file: 
     return _resolve(load(path, sets), path)
 
 
-def simulate(resolved: Resolved, seeds: int | Sequence[int] | None = None, *, full_record: bool = False) -> Run:
+def simulate(
+    resolved: Resolved,
+    seeds: int | Sequence[int] | None = None,
+    *,
+    full_record: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Run:
     """Run the closed loop as one batch and return a :class:`Run`.
 
     ``seeds``: ``None`` runs the scenario's ``seed``; an int ``n`` runs ``seed .. seed+n-1``
     (``losim run --seeds n``); a sequence runs exactly those seeds.  ``full_record`` also
     records the poses, base motion and motor torque (needed by :meth:`Run.trace` and by
-    :func:`write` when the scenario writes a recording).
+    :func:`write` when the scenario writes a recording).  ``progress(k, n)`` is called
+    every few dozen ticks with the ticks done (``sim.output.progress.RunProgress``).
+    A batch that cannot fit in the machine's memory is refused first
+    (:class:`ScenarioError`, ``sim.core.limits``).
     """
     from sim.core.runner import simulate as _simulate
 
@@ -117,7 +126,7 @@ def simulate(resolved: Resolved, seeds: int | Sequence[int] | None = None, *, fu
         seeds = [int(s) for s in seeds]
         if not seeds:
             raise ValueError("simulate(seeds=[]) : give at least one seed")
-    return Run(_simulate(resolved, seeds, full_record=full_record))
+    return Run(_simulate(resolved, seeds, full_record=full_record, progress=progress))
 
 
 def predict(resolved: Resolved) -> Prediction:

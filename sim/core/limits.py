@@ -73,8 +73,9 @@ def available_memory_bytes() -> int:
 
 def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | None) -> None:
     """The caps that hold before anything is built (:data:`MAX_TICKS`,
-    :data:`MAX_LATENCY_TICKS`, an exposure that fits in the run); ``latency_s`` and ``calibration_s`` from the resolved gyro
-    (a preset may set them).  Raises :class:`ScenarioError`."""
+    :data:`MAX_LATENCY_TICKS`, an exposure that fits in the run); ``latency_s`` and
+    ``calibration_s`` from the resolved gyro (a preset may set them).  Raises
+    :class:`ScenarioError`."""
     fc = float(scn.control_hz)
     for key, seconds in (("duration_s", scn.duration_s), ("gyro.startup_calibration_s", calibration_s)):
         ticks = seconds * fc
@@ -87,7 +88,7 @@ def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | Non
             )
     mt = scn.metrics
     measured = scn.duration_s - mt.warmup_s
-    if mt.exposure_s > measured:
+    if 0 < measured < mt.exposure_s:  # (a run shorter than its warm-up is the schema's to refuse)
         raise ScenarioError(
             file,
             "metrics.exposure_s",

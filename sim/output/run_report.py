@@ -12,6 +12,7 @@ from rich.table import Table
 
 from sim import api
 from sim.core.trace import AXES
+from sim.output.progress import RunProgress
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
 
@@ -72,7 +73,9 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
     if out is not None:
         api.check_out_dir(out)  # before the simulation, not after it
-    run = api.simulate(api.resolve(path, sets), n_seeds, full_record=True)
+    built = api.resolve(path, sets)
+    with RunProgress("run", built.scenario.control_hz) as progress:
+        run = api.simulate(built, n_seeds, full_record=True, progress=progress)
     scn = run.scenario
     out = Path(out) if out is not None else Path("out") / scn.name
     api.write(run, out)

@@ -19,6 +19,7 @@ means:
 from __future__ import annotations
 
 import gzip
+import io
 import math
 import re
 from dataclasses import dataclass
@@ -45,6 +46,11 @@ MIN_SAMPLES: int = 1000
 REST_TRIM_S: float = 1.0
 #: Largest disagreement between ``sample_hz`` and the rate the timestamps imply.
 RATE_TOLERANCE: float = 0.05
+#: A rate sample beyond this (deg/s) is refused: not a gyro reading (MEMS ranges are a few
+#: thousand deg/s), and its squares would overflow the PSD and Allan statistics.
+MAX_RATE_DPS: float = 1e6
+#: The largest record read (bytes of CSV text, after gunzip): 1 GiB, some 30 million rows.
+MAX_RECORD_BYTES: int = 2**30
 TIME_COLUMNS: tuple[str, ...] = ("t_s", "t", "time", "time_s", "timestamp")
 REST_COLUMN: str = "movement"
 
@@ -100,13 +106,26 @@ class GyroRecord:
 
 def _open_text(file: Path) -> list[str]:
     if not file.is_file():
-        raise ScenarioError(file, "", "no such file")
-    raw = file.read_bytes()
+        raise ScenarioError(file, "", "no such file" if not file.is_dir() else "is a folder, not a CSV file")
+    too_big = (
+        f"more than {MAX_RECORD_BYTES / 2**30:g} GiB of CSV text (the record is read whole, at about ten "
+        "times its size in memory); cut it into pieces"
+    )
+    try:
+        if file.stat().st_size > MAX_RECORD_BYTES:
+            raise ScenarioError(file, "", too_big)
+        with open(file, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise ScenarioError(file, "", f"cannot read: {exc.strerror}") from None
     if raw[:2] == b"\x1f\x8b":
         try:
-            raw = gzip.decompress(raw)
+            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as gz:
+                raw = gz.read(MAX_RECORD_BYTES + 1)
         except (OSError, EOFError) as exc:
             raise ScenarioError(file, "", f"corrupt gzip data: {exc}") from None
+        if len(raw) > MAX_RECORD_BYTES:
+            raise ScenarioError(file, "", too_big)
     try:
         return raw.decode("utf-8").splitlines()
     except UnicodeDecodeError:
@@ -155,7 +174,7 @@ def _timing(file: Path, t: np.ndarray, name: str, first: int, sample_hz: float) 
         raise ScenarioError(
             file,
             "--sample-hz",
-            f"{sample_hz:g} Hz disagrees with the timestamps by {100 * err:+.1f} %: column '{name}' has "
+            f"{sample_hz:g} Hz disagrees with the timestamps by {100 * err:+.3g} %: column '{name}' has "
             f"{t.size} samples over {t[-1] - t[0]:.6g} s, i.e. {rate:.6g} Hz (median interval "
             f"{np.median(dt):.6g} s)",
         )
@@ -240,8 +259,19 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
     if any(ln.startswith("#") for ln in data):
         raise ScenarioError(file, "", "comment lines after the header are not supported")
     ncol = len(names)
+    if len(lines) <= first:
+        raise ScenarioError(file, "--column", f"no data rows after the header (line {hdr_i + 1})")
     x = _column(file, lines, first, names.index(column), ncol, "--column", column)
     x = np.degrees(x) if units == "rps" else x
+    beyond = np.flatnonzero(np.abs(x) > MAX_RATE_DPS)
+    if beyond.size:
+        r = int(beyond[0])
+        raise ScenarioError(
+            file,
+            "--column",
+            f"line {first + r + 1} (data row {r + 1}): {x[r]:.6g} deg/s in column '{column}' is beyond "
+            f"{MAX_RATE_DPS:g} deg/s, not a gyro rate",
+        )
     timing = None
     tname = next((c for c in TIME_COLUMNS if c in names), None)
     if tname is not None:
@@ -266,6 +296,13 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
         )
     segs = [x[a:b] for a, b in spans]
     used = np.concatenate(segs)
+    if np.ptp(used) == 0:
+        raise ScenarioError(
+            file,
+            "--column",
+            f"column '{column}' is constant ({used[0]:g} deg/s in every sample used): a static record must "
+            "show the gyro's noise",
+        )
     return GyroRecord(
         file=file,
         column=column,
