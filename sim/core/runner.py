@@ -147,6 +147,29 @@ def simulate(
     denoiser
         A denoiser instance (default: the scenario's).
     """
+    old = mujoco.get_mju_user_warning()
+    # MuJoCo's own warning handler prints to stdout and appends to MUJOCO_LOG.TXT in the
+    # working folder (outside the output folder); its warnings end the run through the
+    # batch's counters instead (_InstabilityWatch), so the text is dropped here
+    mujoco.set_mju_user_warning(_drop_warning)
+    try:
+        return _simulate(built, seeds, full_record, denoiser, nthread, progress)
+    finally:
+        mujoco.set_mju_user_warning(old)
+
+
+def _drop_warning(_msg: str) -> None:
+    """MuJoCo's warning text, not shown (see :func:`simulate`)."""
+
+
+def _simulate(
+    built: Resolved,
+    seeds: Sequence[int],
+    full_record: bool,
+    denoiser: Denoiser | None,
+    nthread: int | None,
+    progress: Callable[[int, int], None] | None,
+) -> SimResult:
     scn = built.scenario
     seeds = [int(s) for s in seeds]
     n = len(seeds)

@@ -89,12 +89,13 @@ def test_mujoco_failure_in_one_run(built, monkeypatch) -> None:
     [(1e300, "mjWARN_BADCTRL", 400, 400), (1e9, "mjWARN_BADQACC", 384, 400)],
     ids=["bad-ctrl", "bad-qacc-reset"],
 )
-def test_mujoco_instability_ends_the_run_diverged(built, monkeypatch, rate, warning, lo, hi) -> None:
+def test_mujoco_instability_ends_the_run_diverged(built, monkeypatch, tmp_path, capfd, rate, warning, lo, hi) -> None:
     """A base rate of ``rate`` from tick 400 in run 0 only: MuJoCo does not raise, it warns
     and zeroes the controls (1e300: beyond mjMAXVAL) or resets that simulation to its
     initial state (1e9: a huge acceleration) and goes on.  The run must end diverged, at
     the tick (bad control) or within the check interval before it (reset), with MuJoCo's
-    warning named, not go on from zeros as "ok"; the other run is untouched."""
+    warning named, not go on from zeros as "ok"; the other run is untouched.  MuJoCo's own
+    handler (text on stdout, MUJOCO_LOG.TXT in the working folder) stays silent."""
     real = runner.base_motion
 
     def blown(*a, **kw):
@@ -105,7 +106,10 @@ def test_mujoco_instability_ends_the_run_diverged(built, monkeypatch, rate, warn
 
     alone = simulate(built, [6])
     monkeypatch.setattr(runner, "base_motion", blown)
+    monkeypatch.chdir(tmp_path)
     both = simulate(built, [5, 6])
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert "WARNING" not in capfd.readouterr().out
     assert lo <= both.status[0] <= hi, both.status
     assert both.reasons[0].startswith("MuJoCo: NaN, Inf or huge value"), both.reasons
     assert warning in both.reasons[0]
