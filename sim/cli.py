@@ -49,6 +49,18 @@ def _port(value: int) -> int:
     return value
 
 
+def _port_busy(port: int) -> str:
+    """Why ``127.0.0.1:port`` cannot be bound now ("" if it can)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError as exc:
+            return exc.strerror or str(exc)
+    return ""
+
+
 def _nonempty(value: str | None) -> str | None:
     if value is not None and not value.strip():
         raise typer.BadParameter("must not be empty")
@@ -157,8 +169,16 @@ def view(
         _fail(f"{path}: no such recording")
     if not os.access(path, os.R_OK):
         _fail(f"{path}: no permission to read the recording")
-    if web and web_port == grpc_port:
-        _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
+    with open(path, "rb") as fh:
+        if fh.read(3) != b"RRF":  # every rerun .rrd starts with its magic bytes
+            _fail(f"{path}: not a rerun recording (.rrd)")
+    if web:
+        if web_port == grpc_port:
+            _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
+        for opt, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
+            busy = _port_busy(port)
+            if busy:
+                _fail(f"view: {opt}: 127.0.0.1:{port} is not free ({busy}); choose another port")
     raise typer.Exit(viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port))
 
 

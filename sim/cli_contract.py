@@ -26,7 +26,9 @@ import os
 import sys
 import tempfile
 import traceback
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -102,6 +104,30 @@ def write_crash_report(exc: BaseException, argv: Sequence[str]) -> Path:
     return Path(name)
 
 
+@contextmanager
+def _quiet_libraries() -> Iterator[None]:
+    """No library chatter on stderr while a command runs: Python warnings (numpy's
+    overflow warnings, SciPy's conditioning warnings) unless the user asked for them with
+    ``-W``/``PYTHONWARNINGS``, and MuJoCo's warning text (printed, and appended to
+    ``MUJOCO_LOG.TXT`` in the working folder); the commands report what matters themselves
+    (an instability ends the run diverged, ``sim.core.runner``)."""
+    import mujoco
+
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_drop)
+    try:
+        with warnings.catch_warnings():
+            if not sys.warnoptions:
+                warnings.simplefilter("ignore")
+            yield
+    finally:
+        mujoco.set_mju_user_warning(old)
+
+
+def _drop(_msg: str) -> None:
+    """A MuJoCo warning's text, not shown (see :func:`_quiet_libraries`)."""
+
+
 def _die(line: str, code: int) -> None:
     try:
         sys.stderr.write(line + "\n")
@@ -136,7 +162,8 @@ class LosimGroup(TyperGroup):
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         argv = list(sys.argv[1:] if args is None else args)
         try:
-            rv = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)
+            with _quiet_libraries():
+                rv = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)
         except _exc.NoArgsIsHelpError as exc:
             exc.show()  # `losim` alone (or a group without its command): the help, as before
             sys.exit(EXIT_USAGE)

@@ -133,10 +133,13 @@ def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
     fc = float(scn.control_hz)
     cols = built.layout.n_rec_base + (N_SENSOR if full_record else 0)
     per_tick = _PER_TICK if scn.output.recording else 16
-    run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols)) + n * n_sub * _PER_NOISE_SAMPLE
+    run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols))
+    noise = n * n_sub * _PER_NOISE_SAMPLE  # the run's ticks at the physics rate
     cal = math.ceil(built.gyro.startup_calibration_s * fc) * n_sub * _PER_NOISE_SAMPLE
     lat = math.ceil(built.gyro.latency_s * fc) * n_sub * _PER_NOISE_SAMPLE
-    parts = {"duration_s": run_part, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
+    parts = {"duration_s": run_part, "physics_hz": noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
+    if parts["physics_hz"] < parts["duration_s"]:  # the run's length drives both: name it
+        parts = {"duration_s": run_part + noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
     return MemoryEstimate(_FIXED + sum(parts.values()), parts, n, n_runs)
 
 

@@ -150,7 +150,13 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     check_scenario(scn, gyro.latency_s, gyro.startup_calibration_s, file)
     motors, peaks = _motor_params(scn, file)
     amp = scn.motor.amplifier
-    signal = gyro_signal(gyro, scn.control_hz)
+    try:
+        with np.errstate(all="ignore"):
+            signal = gyro_signal(gyro, scn.control_hz)
+    except (OverflowError, ValueError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
+        key = "gyro.bandwidth_hz" if gyro.bandwidth_hz is not None else "gyro"
+        why = exc.args[-1] if exc.args else type(exc).__name__
+        raise ScenarioError(file, key, f"the gyro's signal path cannot be built from these numbers ({why})") from None
     if scn.gimbal.model_file:
         base = file.parent if file is not None else Path.cwd()
         mpath = (base / scn.gimbal.model_file).resolve()
