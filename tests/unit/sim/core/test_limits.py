@@ -1,0 +1,80 @@
+"""The stated limits (``sim.core.limits``, docs/errors.md "Limits") and the progress line."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from models.base.errors import ScenarioError
+from sim.core.limits import MAX_LATENCY_TICKS, check_run, estimate_run_bytes
+from sim.core.resolve import resolve
+from sim.core.scenario import load_scenario
+from sim.output.progress import RunProgress
+from tests.paths import DATA
+
+MINIMAL = DATA / "scenarios" / "minimal.yaml"
+
+
+def _built(*sets: str):
+    return resolve(load_scenario(MINIMAL, list(sets)), MINIMAL)
+
+
+@pytest.fixture(scope="module")
+def built():
+    return _built()
+
+
+def test_estimate_grows_with_ticks_and_runs(built) -> None:
+    one = estimate_run_bytes(built, 1, True)
+    four = estimate_run_bytes(built, 4, True)
+    assert one.n_ticks == built.n_ticks and four.n_runs == 4
+    assert four.total > one.total
+    long = estimate_run_bytes(_built("duration_s=25"), 1, True)
+    # ten times the ticks: about ten times the tick-proportional part
+    tick_part = one.total - 128 * 2**20
+    assert long.total - 128 * 2**20 == pytest.approx(10 * tick_part, rel=0.01)
+
+
+def test_refusal_names_the_key_the_estimate_and_the_machine(built) -> None:
+    with pytest.raises(ScenarioError) as ei:
+        check_run(built, 1, True, available=2**20)
+    e = ei.value
+    assert e.key == "duration_s"
+    assert "needs about" in e.message and "this machine has 1 MiB available" in e.message
+    cal = _built("gyro.startup_calibration_s=1e5")
+    with pytest.raises(ScenarioError) as ei:
+        check_run(cal, 1, True, available=2**30)
+    assert ei.value.key == "gyro.startup_calibration_s"
+    with pytest.raises(ScenarioError, match="fewer seeds"):
+        check_run(built, 1000, True, available=2**28)
+
+
+def test_a_feasible_run_passes(built) -> None:
+    est = check_run(built, 2, True, available=2**40)
+    assert est.total < 2**30
+
+
+def test_latency_cap_is_refused_before_the_design() -> None:
+    ok = MAX_LATENCY_TICKS / 1000.0
+    try:  # at the cap: designed (the spec may still be out of reach of a PI, not the cap)
+        _built(f"gyro.latency_s={ok}")
+    except ScenarioError as exc:
+        assert exc.key != "gyro.latency_s", exc
+    with pytest.raises(ScenarioError, match=f"at most {MAX_LATENCY_TICKS}") as ei:
+        _built(f"gyro.latency_s={ok + 0.001}")
+    assert ei.value.key == "gyro.latency_s"
+
+
+def test_progress_is_silent_for_short_runs_and_plain_off_a_terminal() -> None:
+    buf = io.StringIO()
+    p = RunProgress("run", 1000.0, stream=buf, quiet_s=3600.0, every_s=0.0)
+    p(100, 1000)
+    assert buf.getvalue() == ""
+    p = RunProgress("run", 1000.0, stream=buf, quiet_s=0.0, every_s=0.0)
+    p(250, 1000)
+    p(1000, 1000)  # the end: nothing more
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 1
+    assert lines[0].startswith("losim run: 25% (0.25 of 1 s simulated), ")
+    assert lines[0].endswith(" left")
