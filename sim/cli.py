@@ -61,6 +61,32 @@ def _port_busy(port: int) -> str:
     return ""
 
 
+def _out_dir(value: Path | None) -> Path | None:
+    """``--out``: never the working folder or a folder above it (the output folder is
+    replaced as a whole; ``--out ""`` is the working folder)."""
+    if value is None:
+        return value
+    if str(value).strip() in ("", "."):
+        raise typer.BadParameter("must name a folder (it is replaced as a whole), not the working folder")
+    here = Path.cwd().resolve()
+    target = value.resolve()
+    if target == here or target in here.parents:
+        raise typer.BadParameter(f"'{value}' is the working folder or above it; the output folder is replaced whole")
+    return value
+
+
+def _address(value: str | None) -> str | None:
+    """``--address``: ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``."""
+    import re
+
+    if value is None or value == "auto":
+        return value
+    m = re.fullmatch(r"(?:ray://)?\[?[A-Za-z0-9_.:-]+?\]?:(\d+)", value.strip())
+    if not m or not 1 <= int(m.group(1)) <= 65535:
+        raise typer.BadParameter(f"'{value}' is not auto, HOST:PORT or ray://HOST:PORT")
+    return value
+
+
 def _nonempty(value: str | None) -> str | None:
     if value is not None and not value.strip():
         raise typer.BadParameter("must not be empty")
@@ -138,7 +164,9 @@ def validate(scenario: Path, set_: SetOpt = None) -> None:
 def run(
     scenario: Path,
     set_: SetOpt = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=_out_dir)
+    ] = None,
     seeds: Annotated[
         int, typer.Option("--seeds", min=1, max=MAX_SEEDS, help="Number of seeds (runs) in the batch.")
     ] = 1,
@@ -204,12 +232,11 @@ def bench(
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
     from sim.tools.bench import run_batch_bench, run_bench
 
+    specs = _denoiser_specs(batch_denoisers, "--batch-denoisers") if batch_runs > 0 else []
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
-            run_batch_bench(
-                batch_scenario, batch_duration_s, _denoiser_specs(batch_denoisers, "--batch-denoisers"), batch_runs
-            )
+            run_batch_bench(batch_scenario, batch_duration_s, specs, batch_runs)
         if denoiser_costs:
             from sim.tools.bench import denoiser_costs as costs
 
@@ -246,7 +273,9 @@ def compare(
         int, typer.Option("--seeds", min=2, max=MAX_SEEDS, help="Seeds per denoiser (common random numbers).")
     ] = 8,
     set_: SetOpt = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).", callback=_out_dir)
+    ] = None,
     configs: Annotated[
         Path | None,
         typer.Option(
@@ -270,9 +299,11 @@ def compare(
 def sweep(
     sweep_file: Path,
     executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
-    address: Annotated[str | None, typer.Option("--address", help="Ray cluster address.")] = None,
+    address: Annotated[str | None, typer.Option("--address", help="Ray cluster address.", callback=_address)] = None,
     workers: Annotated[int, typer.Option("--workers", min=1, max=MAX_WORKERS, help="Local worker processes.")] = 2,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=_out_dir)
+    ] = None,
 ) -> None:
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
     from rich.console import Console
@@ -304,7 +335,7 @@ def fit_gyro(
         float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.", callback=_positive_finite)
     ],
     units: Annotated[str, typer.Option("--units", help="dps (deg/s) or rps (rad/s).")] = "dps",
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/fit-gyro"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=_out_dir)] = Path("out/fit-gyro"),
 ) -> None:
     """Characterise a gyro from a static record: PSD, Allan/IEEE 952 terms, AR(p); write presets."""
     from sim.tools.fitgyro import fit_gyro_main
@@ -331,7 +362,7 @@ def denoise(
     denoisers: Annotated[str, typer.Option("--denoisers", help="Comma-separated denoisers (name:param=value).")] = (
         "kalman-ar2,wavelet,wavelet-causal,kalman-colored"
     ),
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/denoise"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=_out_dir)] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
     from sim.tools.denoise import denoise_main
@@ -347,7 +378,9 @@ def denoise(
 def analyze(
     scenario: Path,
     set_: SetOpt = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).", callback=_out_dir)
+    ] = None,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
     from sim.core.scenario import load_scenario
