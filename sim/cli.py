@@ -7,7 +7,6 @@ writes its metrics with ``status: diverged`` and exits with code 1.
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 import typer
 
 from models.base.errors import ScenarioError
+from sim import cli_options as opts
 from sim.cli_contract import LosimGroup
 
 app = typer.Typer(
@@ -28,69 +28,6 @@ app = typer.Typer(
 )
 
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: a.b.c=value (YAML value).")]
-
-#: Caps on the command line's counts (docs/errors.md, "Limits"): a batch is one MuJoCo
-#: Batch in one process, a sweep's pool one process per worker on this machine.
-MAX_SEEDS = 10_000
-MAX_WORKERS = 64
-MAX_REPEATS = 1_000
-
-
-def _positive_finite(value: float | None) -> float | None:
-    """An option that must be a finite number > 0 (click's ranges let NaN through)."""
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise typer.BadParameter(f"must be a finite number > 0, got {value:g}")
-    return value
-
-
-def _port(value: int) -> int:
-    if not 1 <= value <= 65535:
-        raise typer.BadParameter(f"a TCP port is 1..65535, got {value}")
-    return value
-
-
-def _port_busy(port: int) -> str:
-    """Why ``127.0.0.1:port`` cannot be bound now ("" if it can)."""
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        try:
-            sock.bind(("127.0.0.1", port))
-        except OSError as exc:
-            return exc.strerror or str(exc)
-    return ""
-
-
-def _out_dir(value: Path | None) -> Path | None:
-    """``--out``: never the working folder or a folder above it (the output folder is
-    replaced as a whole; ``--out ""`` is the working folder)."""
-    if value is None:
-        return value
-    if str(value).strip() in ("", "."):
-        raise typer.BadParameter("must name a folder (it is replaced as a whole), not the working folder")
-    here = Path.cwd().resolve()
-    target = value.resolve()
-    if target == here or target in here.parents:
-        raise typer.BadParameter(f"'{value}' is the working folder or above it; the output folder is replaced whole")
-    return value
-
-
-def _address(value: str | None) -> str | None:
-    """``--address``: ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``."""
-    import re
-
-    if value is None or value == "auto":
-        return value
-    m = re.fullmatch(r"(?:ray://)?\[?[A-Za-z0-9_.:-]+?\]?:(\d+)", value.strip())
-    if not m or not 1 <= int(m.group(1)) <= 65535:
-        raise typer.BadParameter(f"'{value}' is not auto, HOST:PORT or ray://HOST:PORT")
-    return value
-
-
-def _nonempty(value: str | None) -> str | None:
-    if value is not None and not value.strip():
-        raise typer.BadParameter("must not be empty")
-    return value
 
 
 def _fail(msg: str, code: int = 2) -> NoReturn:
@@ -165,10 +102,10 @@ def run(
     scenario: Path,
     set_: SetOpt = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=_out_dir)
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=opts.out_dir)
     ] = None,
     seeds: Annotated[
-        int, typer.Option("--seeds", min=1, max=MAX_SEEDS, help="Number of seeds (runs) in the batch.")
+        int, typer.Option("--seeds", min=1, max=opts.MAX_SEEDS, help="Number of seeds (runs) in the batch.")
     ] = 1,
 ) -> None:
     """Run SCENARIO: print its table, write DIR/metrics.json and DIR/recording.rrd."""
@@ -185,8 +122,8 @@ def run(
 def view(
     path: Path,
     web: Annotated[bool, typer.Option("--web", help="Serve the web viewer on 127.0.0.1.")] = False,
-    web_port: Annotated[int, typer.Option(help="Web viewer port.", callback=_port)] = 9090,
-    grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.", callback=_port)] = 9876,
+    web_port: Annotated[int, typer.Option(help="Web viewer port.", callback=opts.port)] = 9090,
+    grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.", callback=opts.port)] = 9876,
 ) -> None:
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
     from sim.output import viewer
@@ -204,7 +141,7 @@ def view(
         if web_port == grpc_port:
             _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
         for opt, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
-            busy = _port_busy(port)
+            busy = opts.port_busy(port)
             if busy:
                 _fail(f"view: {opt}: 127.0.0.1:{port} is not free ({busy}); choose another port")
     raise typer.Exit(viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port))
@@ -214,18 +151,18 @@ def view(
 def bench(
     scenario: Annotated[Path, typer.Option(help="Scenario to time.")] = Path("scenarios/quickstart.yaml"),
     duration_s: Annotated[
-        float, typer.Option(help="Simulated time per measurement, s.", callback=_positive_finite)
+        float, typer.Option(help="Simulated time per measurement, s.", callback=opts.positive_finite)
     ] = 10.0,
-    repeats: Annotated[int, typer.Option(min=1, max=MAX_REPEATS, help="Repeats; the best is kept.")] = 3,
+    repeats: Annotated[int, typer.Option(min=1, max=opts.MAX_REPEATS, help="Repeats; the best is kept.")] = 3,
     batch_scenario: Annotated[Path, typer.Option(help="Scenario of the batch throughput measurement.")] = Path(
         "scenarios/compare_paper.yaml"
     ),
     batch_denoisers: Annotated[str, typer.Option(help="Denoisers of the batch measurement.")] = (
         "none,lowpass,wavelet-causal,kalman-ar2:from_gyro=true"
     ),
-    batch_runs: Annotated[int, typer.Option(min=0, max=MAX_SEEDS, help="Seeds in the batch (0: skip).")] = 64,
+    batch_runs: Annotated[int, typer.Option(min=0, max=opts.MAX_SEEDS, help="Seeds in the batch (0: skip).")] = 64,
     batch_duration_s: Annotated[
-        float, typer.Option(help="Simulated time of the batch, s.", callback=_positive_finite)
+        float, typer.Option(help="Simulated time of the batch, s.", callback=opts.positive_finite)
     ] = 4.0,
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
@@ -270,11 +207,11 @@ def compare(
         str, typer.Option("--denoisers", help="Comma-separated names; name:param=value sets a parameter.")
     ] = "none,lowpass",
     seeds: Annotated[
-        int, typer.Option("--seeds", min=2, max=MAX_SEEDS, help="Seeds per denoiser (common random numbers).")
+        int, typer.Option("--seeds", min=2, max=opts.MAX_SEEDS, help="Seeds per denoiser (common random numbers).")
     ] = 8,
     set_: SetOpt = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).", callback=_out_dir)
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).", callback=opts.out_dir)
     ] = None,
     configs: Annotated[
         Path | None,
@@ -299,10 +236,12 @@ def compare(
 def sweep(
     sweep_file: Path,
     executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
-    address: Annotated[str | None, typer.Option("--address", help="Ray cluster address.", callback=_address)] = None,
-    workers: Annotated[int, typer.Option("--workers", min=1, max=MAX_WORKERS, help="Local worker processes.")] = 2,
+    address: Annotated[
+        str | None, typer.Option("--address", help="Ray cluster address.", callback=opts.address)
+    ] = None,
+    workers: Annotated[int, typer.Option("--workers", min=1, max=opts.MAX_WORKERS, help="Local worker processes.")] = 2,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=_out_dir)
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=opts.out_dir)
     ] = None,
 ) -> None:
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
@@ -330,12 +269,12 @@ def sweep(
 @app.command("fit-gyro")
 def fit_gyro(
     file: Path,
-    column: Annotated[str, typer.Option("--column", help="Rate column to fit.", callback=_nonempty)],
+    column: Annotated[str, typer.Option("--column", help="Rate column to fit.", callback=opts.nonempty)],
     sample_hz: Annotated[
-        float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.", callback=_positive_finite)
+        float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.", callback=opts.positive_finite)
     ],
     units: Annotated[str, typer.Option("--units", help="dps (deg/s) or rps (rad/s).")] = "dps",
-    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=_out_dir)] = Path("out/fit-gyro"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/fit-gyro"),
 ) -> None:
     """Characterise a gyro from a static record: PSD, Allan/IEEE 952 terms, AR(p); write presets."""
     from sim.tools.fitgyro import fit_gyro_main
@@ -353,16 +292,16 @@ def denoise(
         list[Path] | None, typer.Argument(help="Gyro recordings; none = the synthetic study only.")
     ] = None,
     column: Annotated[
-        str, typer.Option("--column", help="Rate column of the recordings.", callback=_nonempty)
+        str, typer.Option("--column", help="Rate column of the recordings.", callback=opts.nonempty)
     ] = "gyro_x_dps",
     sample_hz: Annotated[
-        float, typer.Option("--sample-hz", help="Sample rate of the recordings, Hz.", callback=_positive_finite)
+        float, typer.Option("--sample-hz", help="Sample rate of the recordings, Hz.", callback=opts.positive_finite)
     ] = 100.0,
     units: Annotated[str, typer.Option("--units", help="dps or rps.")] = "dps",
     denoisers: Annotated[str, typer.Option("--denoisers", help="Comma-separated denoisers (name:param=value).")] = (
         "kalman-ar2,wavelet,wavelet-causal,kalman-colored"
     ),
-    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=_out_dir)] = Path("out/denoise"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
     from sim.tools.denoise import denoise_main
@@ -379,7 +318,7 @@ def analyze(
     scenario: Path,
     set_: SetOpt = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).", callback=_out_dir)
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).", callback=opts.out_dir)
     ] = None,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""

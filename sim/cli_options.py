@@ -1,0 +1,83 @@
+"""Checks of the command line's option values (``sim.cli``): each a typer callback that
+raises ``typer.BadParameter``, which ``sim.cli_contract`` prints as one line,
+``losim: COMMAND: OPTION: MESSAGE``, exit code 2 (docs/errors.md)."""
+
+from __future__ import annotations
+
+import math
+import re
+import socket
+from pathlib import Path
+
+import typer
+
+__all__ = [
+    "MAX_SEEDS",
+    "MAX_WORKERS",
+    "MAX_REPEATS",
+    "positive_finite",
+    "port",
+    "port_busy",
+    "out_dir",
+    "address",
+    "nonempty",
+]
+
+#: Caps on the command line's counts (docs/errors.md, "Limits"): a batch is one MuJoCo
+#: Batch in one process, a sweep's pool one process per worker on this machine.
+MAX_SEEDS = 10_000
+MAX_WORKERS = 64
+MAX_REPEATS = 1_000
+
+
+def positive_finite(value: float | None) -> float | None:
+    """An option that must be a finite number > 0 (click's ranges let NaN through)."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise typer.BadParameter(f"must be a finite number > 0, got {value:g}")
+    return value
+
+
+def port(value: int) -> int:
+    if not 1 <= value <= 65535:
+        raise typer.BadParameter(f"a TCP port is 1..65535, got {value}")
+    return value
+
+
+def port_busy(port: int) -> str:
+    """Why ``127.0.0.1:port`` cannot be bound now ("" if it can)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError as exc:
+            return exc.strerror or str(exc)
+    return ""
+
+
+def out_dir(value: Path | None) -> Path | None:
+    """``--out``: never the working folder or a folder above it (the output folder is
+    replaced as a whole; ``--out ""`` is the working folder)."""
+    if value is None:
+        return value
+    if str(value).strip() in ("", "."):
+        raise typer.BadParameter("must name a folder (it is replaced as a whole), not the working folder")
+    here = Path.cwd().resolve()
+    target = value.resolve()
+    if target == here or target in here.parents:
+        raise typer.BadParameter(f"'{value}' is the working folder or above it; the output folder is replaced whole")
+    return value
+
+
+def address(value: str | None) -> str | None:
+    """``--address``: ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``."""
+    if value is None or value == "auto":
+        return value
+    m = re.fullmatch(r"(?:ray://)?\[?[A-Za-z0-9_.:-]+?\]?:(\d+)", value.strip())
+    if not m or not 1 <= int(m.group(1)) <= 65535:
+        raise typer.BadParameter(f"'{value}' is not auto, HOST:PORT or ray://HOST:PORT")
+    return value
+
+
+def nonempty(value: str | None) -> str | None:
+    if value is not None and not value.strip():
+        raise typer.BadParameter("must not be empty")
+    return value
