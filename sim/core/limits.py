@@ -35,6 +35,7 @@ __all__ = [
     "check_scenario",
     "estimate_run_bytes",
     "check_run",
+    "check_disk",
 ]
 
 #: Ticks of a run (and of the gyro's start-up calibration), at most: 2^40 (35 years at 1 kHz).
@@ -49,6 +50,7 @@ _FIXED = 128 * 2**20  # the prediction's grids, MuJoCo's batch, the kernel's buf
 _PER_RUN_TICK = 8 * (2 + 6 + 12 + 64)  # gyro error, base motion (+ its synthesis), metrics' work arrays
 _PER_TICK = 16 + 1024  # the command; the recorded run's trace and its rerun columns (if recording)
 _PER_NOISE_SAMPLE = 128  # the gyro error's synthesis at the physics rate (one run and axis at a time)
+_RRD_PER_TICK = 640  # recording.rrd of one run on disk (measured 350-520 B per tick)
 
 
 def _gib(x: float) -> str:
@@ -161,3 +163,28 @@ def check_run(built, n_runs: int, full_record: bool, available: int | None = Non
             + " (docs/errors.md, Limits)",
         )
     return est
+
+
+def check_disk(built, out: Path) -> int:
+    """Refuse (:class:`ScenarioError`, key ``--out``) a run whose ``recording.rrd`` would
+    not fit in the free space of the folder ``out`` goes to (its nearest existing
+    ancestor), before the run; return the estimate, bytes."""
+    import shutil
+
+    scn = built.scenario
+    need = (int(scn.n_ticks) * _RRD_PER_TICK if scn.output.recording else 0) + 2**20
+    anc = Path(out).absolute()
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    try:
+        free = shutil.disk_usage(anc).free
+    except OSError:
+        return need
+    if need > MEMORY_FRACTION * free:
+        raise ScenarioError(
+            built.file,
+            "output.recording" if scn.output.recording else "--out",
+            f"the recording needs about {_gib(need)} on disk and {anc} has {_gib(free)} free; "
+            "shorten the run or set output.recording: false (docs/errors.md, Limits)",
+        )
+    return need

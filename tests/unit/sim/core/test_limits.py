@@ -78,3 +78,19 @@ def test_progress_is_silent_for_short_runs_and_plain_off_a_terminal() -> None:
     assert len(lines) == 1
     assert lines[0].startswith("losim run: 25% (0.25 of 1 s simulated), ")
     assert lines[0].endswith(" left")
+
+
+def test_recording_that_cannot_fit_on_disk_is_refused(tmp_path) -> None:
+    import shutil
+
+    from sim.core.limits import check_disk
+
+    free = shutil.disk_usage(tmp_path).free
+    ticks_s = 1000.0  # minimal.yaml's control_hz
+    dur = 2 * free / 640 / ticks_s  # twice the free space in recording bytes
+    big = _built(f"duration_s={dur:.6g}")
+    with pytest.raises(ScenarioError, match=r"the recording needs about .* free") as ei:
+        check_disk(big, tmp_path / "out")
+    assert ei.value.key == "output.recording"
+    assert not (tmp_path / "out").exists()
+    assert check_disk(_built("output.recording=false", f"duration_s={dur:.6g}"), tmp_path / "out") == 2**20
