@@ -26,6 +26,7 @@ import numpy as np
 from filters.base import LTIDenoiser
 from filters.spec import parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
+from sim.core.limits import check_run
 from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
@@ -221,6 +222,8 @@ def run_configs(
             builds[name] = (named(name, lambda scn=scn: resolve(scn, path)), "designed")
         else:
             builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base)), "pinned")
+    # every configuration's batch is held until the summary: refuse up front what cannot fit
+    check_run(base, n_seeds * len(builds), full_record)
     runs: dict[str, ConfigRun] = {}
     for name, (built, how) in builds.items():
         cb = (lambda k, n, _n=name: progress(_n, k, n)) if progress else None
