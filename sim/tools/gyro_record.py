@@ -171,10 +171,11 @@ def _timing(file: Path, t: np.ndarray, name: str, first: int, sample_hz: float) 
     rate = 1.0 / slope
     err = sample_hz / rate - 1.0
     if abs(err) > RATE_TOLERANCE:
+        pct = f"{100 * err:+.1f}" if abs(err) < 1e4 else f"{100 * err:+.3g}"  # one short line
         raise ScenarioError(
             file,
             "--sample-hz",
-            f"{sample_hz:g} Hz disagrees with the timestamps by {100 * err:+.3g} %: column '{name}' has "
+            f"{sample_hz:g} Hz disagrees with the timestamps by {pct} %: column '{name}' has "
             f"{t.size} samples over {t[-1] - t[0]:.6g} s, i.e. {rate:.6g} Hz (median interval "
             f"{np.median(dt):.6g} s)",
         )
