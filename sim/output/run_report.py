@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from sim import api
-from sim.core.limits import check_disk
+from sim.core.limits import check_disk, check_run
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
 
@@ -75,6 +75,7 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     if out is not None:
         api.check_out_dir(out)  # before the simulation, not after it
     built = api.resolve(path, sets)
+    check_run(built, n_seeds, True)  # memory first (the simulation checks it too), then the disk
     check_disk(built, Path(out) if out is not None else Path("out"))  # before the run, not after it
     with RunProgress("run", built.scenario.control_hz) as progress:
         run = api.simulate(built, n_seeds, full_record=True, progress=progress)
