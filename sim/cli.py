@@ -16,8 +16,16 @@ import numpy as np
 import typer
 
 from models.base.errors import ScenarioError
+from sim import cli_options as opts
+from sim.cli_contract import LosimGroup
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="losim: closed-loop LOS stabilization simulator")
+app = typer.Typer(
+    cls=LosimGroup,
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="losim: closed-loop LOS stabilization simulator",
+)
 
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: a.b.c=value (YAML value).")]
 
@@ -40,10 +48,21 @@ def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = 
     ends the command with one line."""
     from filters.spec import SpecError, split_denoiser_specs
 
+    def fail(msg: str) -> NoReturn:
+        _fail(ScenarioError(file, option, msg).one_line() if file is not None else f"{option}: {msg}")
+
     try:
-        return split_denoiser_specs(text)
+        specs = split_denoiser_specs(text)
     except SpecError as exc:
-        _fail(ScenarioError(file, option, str(exc)).one_line() if file is not None else f"{option}: {exc}")
+        fail(str(exc))
+    if not specs:
+        fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
+    seen: set[str] = set()
+    for spec in specs:
+        if spec in seen:
+            fail(f"'{spec}' is given twice")
+        seen.add(spec)
+    return specs
 
 
 def _one_line(exc: Exception, scenario: Path) -> str:
@@ -57,9 +76,11 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 def validate(scenario: Path, set_: SetOpt = None) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
+    from sim.core.limits import check_run
 
     try:
         built = api.resolve(scenario, set_ or [])
+        check_run(built, 1, built.scenario.output.recording)  # what `losim run` will refuse
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     typer.echo(f"{scenario}: ok ({built.scenario.name}, {built.n_ticks} ticks)")
@@ -80,8 +101,12 @@ def validate(scenario: Path, set_: SetOpt = None) -> None:
 def run(
     scenario: Path,
     set_: SetOpt = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
-    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Number of seeds (runs) in the batch.")] = 1,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=opts.out_dir)
+    ] = None,
+    seeds: Annotated[
+        int, typer.Option("--seeds", min=1, max=opts.MAX_SEEDS, help="Number of seeds (runs) in the batch.")
+    ] = 1,
 ) -> None:
     """Run SCENARIO: print its table, write DIR/metrics.json and DIR/recording.rrd."""
     from sim.output.run_report import run_and_write
@@ -97,14 +122,25 @@ def run(
 def view(
     path: Path,
     web: Annotated[bool, typer.Option("--web", help="Serve the web viewer on 127.0.0.1.")] = False,
-    web_port: Annotated[int, typer.Option(help="Web viewer port.")] = 9090,
-    grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.")] = 9876,
+    web_port: Annotated[int, typer.Option(help="Web viewer port.", callback=opts.port)] = 9090,
+    grpc_port: Annotated[int, typer.Option(help="Data port of the web viewer.", callback=opts.port)] = 9876,
 ) -> None:
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
     from sim.output import viewer
 
-    if not path.exists():
+    if path.is_dir():
+        _fail(f"{path}: is a folder, not a recording (.rrd)")
+    if not path.is_file():
         _fail(f"{path}: no such recording")
+    if not os.access(path, os.R_OK):
+        _fail(f"{path}: no permission to read the recording")
+    if web:
+        if web_port == grpc_port:
+            _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
+        for opt, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
+            busy = opts.port_busy(port)
+            if busy:
+                _fail(f"view: {opt}: 127.0.0.1:{port} is not free ({busy}); choose another port")
     try:
         code = viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port)
     except ScenarioError as exc:  # not a readable recording: refused before any viewer starts
@@ -115,27 +151,30 @@ def view(
 @app.command()
 def bench(
     scenario: Annotated[Path, typer.Option(help="Scenario to time.")] = Path("scenarios/quickstart.yaml"),
-    duration_s: Annotated[float, typer.Option(help="Simulated time per measurement, s.")] = 10.0,
-    repeats: Annotated[int, typer.Option(help="Repeats; the best is kept.")] = 3,
+    duration_s: Annotated[
+        float, typer.Option(help="Simulated time per measurement, s.", callback=opts.positive_finite)
+    ] = 10.0,
+    repeats: Annotated[int, typer.Option(min=1, max=opts.MAX_REPEATS, help="Repeats; the best is kept.")] = 3,
     batch_scenario: Annotated[Path, typer.Option(help="Scenario of the batch throughput measurement.")] = Path(
         "scenarios/compare_paper.yaml"
     ),
     batch_denoisers: Annotated[str, typer.Option(help="Denoisers of the batch measurement.")] = (
         "none,lowpass,wavelet-causal,kalman-ar2:from_gyro=true"
     ),
-    batch_runs: Annotated[int, typer.Option(help="Seeds in the batch (0: skip).")] = 64,
-    batch_duration_s: Annotated[float, typer.Option(help="Simulated time of the batch, s.")] = 4.0,
+    batch_runs: Annotated[int, typer.Option(min=0, max=opts.MAX_SEEDS, help="Seeds in the batch (0: skip).")] = 64,
+    batch_duration_s: Annotated[
+        float, typer.Option(help="Simulated time of the batch, s.", callback=opts.positive_finite)
+    ] = 4.0,
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
     from sim.tools.bench import run_batch_bench, run_bench
 
+    specs = _denoiser_specs(batch_denoisers, "--batch-denoisers") if batch_runs > 0 else []
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
-            run_batch_bench(
-                batch_scenario, batch_duration_s, _denoiser_specs(batch_denoisers, "--batch-denoisers"), batch_runs
-            )
+            run_batch_bench(batch_scenario, batch_duration_s, specs, batch_runs)
         if denoiser_costs:
             from sim.tools.bench import denoiser_costs as costs
 
@@ -154,9 +193,11 @@ def bench(
         _fail(_one_line(exc, scenario))
 
 
-def main() -> None:  # pragma: no cover - entry point convenience
+def main() -> None:
+    """The console script ``losim`` (and ``python -m sim.cli``): the app with its exit-code
+    contract (``sim.cli_contract``); warnings of the libraries are not the user's business."""
     os.environ.setdefault("PYTHONWARNINGS", "ignore")
-    app()
+    app(prog_name="losim")
     sys.exit(0)
 
 
@@ -172,9 +213,13 @@ def compare(
             "quoted.",
         ),
     ] = "none,lowpass",
-    seeds: Annotated[int, typer.Option("--seeds", min=2, help="Seeds per denoiser (common random numbers).")] = 8,
+    seeds: Annotated[
+        int, typer.Option("--seeds", min=2, max=opts.MAX_SEEDS, help="Seeds per denoiser (common random numbers).")
+    ] = 8,
     set_: SetOpt = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>-compare).", callback=opts.out_dir)
+    ] = None,
     configs: Annotated[
         Path | None,
         typer.Option(
@@ -198,9 +243,13 @@ def compare(
 def sweep(
     sweep_file: Path,
     executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
-    address: Annotated[str | None, typer.Option("--address", help="Ray cluster address.")] = None,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Local worker processes.")] = 2,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>).")] = None,
+    address: Annotated[
+        str | None, typer.Option("--address", help="Ray cluster address.", callback=opts.address)
+    ] = None,
+    workers: Annotated[int, typer.Option("--workers", min=1, max=opts.MAX_WORKERS, help="Local worker processes.")] = 2,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=opts.out_dir)
+    ] = None,
     fresh: Annotated[bool, typer.Option("--fresh", help="Rerun every point, even those already stored.")] = False,
 ) -> None:
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
@@ -236,10 +285,12 @@ def sweep(
 @app.command("fit-gyro")
 def fit_gyro(
     file: Path,
-    column: Annotated[str, typer.Option("--column", help="Rate column to fit.")],
-    sample_hz: Annotated[float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.")],
+    column: Annotated[str, typer.Option("--column", help="Rate column to fit.", callback=opts.nonempty)],
+    sample_hz: Annotated[
+        float, typer.Option("--sample-hz", help="Sample rate of the record, Hz.", callback=opts.positive_finite)
+    ],
     units: Annotated[str, typer.Option("--units", help="dps (deg/s) or rps (rad/s).")] = "dps",
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/fit-gyro"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/fit-gyro"),
 ) -> None:
     """Characterise a gyro from a static record: PSD, Allan/IEEE 952 terms, AR(p); write presets."""
     from sim.tools.fitgyro import fit_gyro_main
@@ -256,13 +307,17 @@ def denoise(
     files: Annotated[
         list[Path] | None, typer.Argument(help="Gyro recordings; none = the synthetic study only.")
     ] = None,
-    column: Annotated[str, typer.Option("--column", help="Rate column of the recordings.")] = "gyro_x_dps",
-    sample_hz: Annotated[float, typer.Option("--sample-hz", help="Sample rate of the recordings, Hz.")] = 100.0,
+    column: Annotated[
+        str, typer.Option("--column", help="Rate column of the recordings.", callback=opts.nonempty)
+    ] = "gyro_x_dps",
+    sample_hz: Annotated[
+        float, typer.Option("--sample-hz", help="Sample rate of the recordings, Hz.", callback=opts.positive_finite)
+    ] = 100.0,
     units: Annotated[str, typer.Option("--units", help="dps or rps.")] = "dps",
     denoisers: Annotated[str, typer.Option("--denoisers", help="Comma-separated denoisers (name:param=value).")] = (
         "kalman-ar2,wavelet,wavelet-causal,kalman-colored"
     ),
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/denoise"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
     from sim.tools.denoise import denoise_main
@@ -278,7 +333,9 @@ def denoise(
 def analyze(
     scenario: Path,
     set_: SetOpt = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).", callback=opts.out_dir)
+    ] = None,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
     from sim.output.analyze_report import analyze_main
@@ -288,3 +345,7 @@ def analyze(
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     raise typer.Exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -11,8 +11,10 @@ from rich.console import Console
 from rich.table import Table
 
 from sim import api
+from sim.core.limits import check_disk, check_run
 from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES
+from sim.output.progress import RunProgress
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
 
@@ -80,7 +82,10 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
         out = default_out(resolved.scenario.name)
         api.check_out_dir(out, [path], key="")
     check_record_index(resolved.scenario, n_seeds, path)  # before the simulation
-    run = api.simulate(resolved, n_seeds, full_record=True)
+    check_run(resolved, n_seeds, True)  # memory first (the simulation checks it too), then the disk
+    check_disk(resolved, Path(out))  # before the run, not after it
+    with RunProgress("run", resolved.scenario.control_hz) as progress:
+        run = api.simulate(resolved, n_seeds, full_record=True, progress=progress)
     scn = run.scenario
     api.write(run, out)
     console = Console()

@@ -19,6 +19,7 @@ means:
 from __future__ import annotations
 
 import gzip
+import io
 import math
 import re
 from dataclasses import dataclass
@@ -46,6 +47,8 @@ MIN_SAMPLES: int = 1000
 REST_TRIM_S: float = 1.0
 #: Largest disagreement between ``sample_hz`` and the rate the timestamps imply.
 RATE_TOLERANCE: float = 0.05
+#: The largest record read (bytes of CSV text, after gunzip): 1 GiB, some 30 million rows.
+MAX_RECORD_BYTES: int = 2**30
 TIME_COLUMNS: tuple[str, ...] = ("t_s", "t", "time", "time_s", "timestamp")
 REST_COLUMN: str = "movement"
 
@@ -101,13 +104,26 @@ class GyroRecord:
 
 def _open_text(file: Path) -> list[str]:
     if not file.is_file():
-        raise ScenarioError(file, "", "no such file")
-    raw = file.read_bytes()
+        raise ScenarioError(file, "", "no such file" if not file.is_dir() else "is a folder, not a CSV file")
+    too_big = (
+        f"more than {MAX_RECORD_BYTES / 2**30:g} GiB of CSV text (the record is read whole, at about ten "
+        "times its size in memory); cut it into pieces"
+    )
+    try:
+        if file.stat().st_size > MAX_RECORD_BYTES:
+            raise ScenarioError(file, "", too_big)
+        with open(file, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise ScenarioError(file, "", f"cannot read: {exc.strerror}") from None
     if raw[:2] == b"\x1f\x8b":
         try:
-            raw = gzip.decompress(raw)
+            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as gz:
+                raw = gz.read(MAX_RECORD_BYTES + 1)
         except (OSError, EOFError) as exc:
             raise ScenarioError(file, "", f"corrupt gzip data: {exc}") from None
+        if len(raw) > MAX_RECORD_BYTES:
+            raise ScenarioError(file, "", too_big)
     try:
         return raw.decode("utf-8").splitlines()
     except UnicodeDecodeError:
@@ -153,10 +169,11 @@ def _timing(file: Path, t: np.ndarray, name: str, first: int, sample_hz: float) 
     rate = 1.0 / slope
     err = sample_hz / rate - 1.0
     if abs(err) > RATE_TOLERANCE:
+        pct = f"{100 * err:+.1f}" if abs(err) < 1e4 else f"{100 * err:+.3g}"  # one short line
         raise ScenarioError(
             file,
             "--sample-hz",
-            f"{sample_hz:g} Hz disagrees with the timestamps by {100 * err:+.1f} %: column '{name}' has "
+            f"{sample_hz:g} Hz disagrees with the timestamps by {pct} %: column '{name}' has "
             f"{t.size} samples over {t[-1] - t[0]:.6g} s, i.e. {rate:.6g} Hz (median interval "
             f"{np.median(dt):.6g} s)",
         )
@@ -244,6 +261,8 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
     if any(ln.startswith("#") for ln in data):
         raise ScenarioError(file, "", "comment lines after the header are not supported")
     ncol = len(names)
+    if len(lines) <= first:
+        raise ScenarioError(file, "--column", f"no data rows after the header (line {hdr_i + 1})")
     x = _column(file, lines, first, names.index(column), ncol, "--column", column)
     with np.errstate(over="ignore"):  # an overflow to inf is refused by check_rate_values
         x = np.degrees(x) if units == "rps" else x
