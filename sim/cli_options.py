@@ -59,11 +59,13 @@ def out_dir(value: Path | None) -> Path | None:
     if value is None:
         return value
     if str(value).strip() in ("", "."):
-        raise typer.BadParameter("must name a folder (it is replaced as a whole), not the working folder")
+        raise typer.BadParameter("must name a folder (it is replaced as a whole), not the current folder")
     here = Path.cwd().resolve()
     target = value.resolve()
     if target == here or target in here.parents:
-        raise typer.BadParameter(f"'{value}' is the working folder or above it; the output folder is replaced whole")
+        raise typer.BadParameter(
+            f"'{value}' is the current folder or one of its parents; the output folder is replaced whole"
+        )
     return value
 
 

@@ -74,29 +74,12 @@ def available_memory_bytes() -> int:
 
 
 def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | None) -> None:
-    """The caps that hold before anything is built (:data:`MAX_TICKS`,
-    :data:`MAX_LATENCY_TICKS`, an exposure that fits in the run); ``latency_s`` and
-    ``calibration_s`` from the resolved gyro (a preset may set them).  Raises
+    """The caps that hold before anything is built beyond the schema's own checks
+    (:data:`MAX_LATENCY_TICKS`); ``latency_s`` and ``calibration_s`` from the resolved gyro
+    (a preset may set them).  :data:`MAX_TICKS` is checked by the schema
+    (:mod:`sim.core.scenario_checks`), before any tick is counted.  Raises
     :class:`ScenarioError`."""
-    fc = float(scn.control_hz)
-    for key, seconds in (("duration_s", scn.duration_s), ("gyro.startup_calibration_s", calibration_s)):
-        ticks = seconds * fc
-        if not ticks <= MAX_TICKS:
-            raise ScenarioError(
-                file,
-                key,
-                f"{seconds:g} s is {ticks:.3g} ticks at control_hz {fc:g}; at most {MAX_TICKS:.4g} ticks "
-                f"({MAX_TICKS / fc:.4g} s) are allowed (docs/errors.md, Limits)",
-            )
-    mt = scn.metrics
-    measured = scn.duration_s - mt.warmup_s
-    if 0 < measured < mt.exposure_s:  # (a run shorter than its warm-up is the schema's to refuse)
-        raise ScenarioError(
-            file,
-            "metrics.exposure_s",
-            f"{mt.exposure_s:g} s is longer than the measured part of the run (duration_s - metrics.warmup_s "
-            f"= {measured:g} s): no exposure fits in it",
-        )
+    fc = float(scn.control_hz)  # (MAX_TICKS and the metrics windows: sim.core.scenario_checks)
     lat = latency_s * fc
     if lat > MAX_LATENCY_TICKS + 1e-9:
         raise ScenarioError(

@@ -79,11 +79,28 @@ def _s(x: float) -> str:
 
 def check_scenario(scn: Scenario, gyro: GyroConfig) -> None:
     """Refuse the first nonsense of ``scn`` (module docstring); ``gyro`` is its merged gyro."""
+    _check_ticks(scn, gyro)  # first: every later check counts ticks
     _check_metrics(scn)
     _check_periodic(scn, gyro)
     _check_command(scn, gyro)
     _check_base_rate(scn)
     _check_gyro(scn, gyro)
+
+
+def _check_ticks(scn: Scenario, gyro: GyroConfig) -> None:
+    """The run and the start-up calibration hold at most :data:`sim.core.limits.MAX_TICKS`
+    control ticks (``duration_s: 1e308`` is not a number of ticks)."""
+    from sim.core.limits import MAX_TICKS
+
+    fc = float(scn.control_hz)
+    for key, seconds in (("duration_s", scn.duration_s), ("gyro.startup_calibration_s", gyro.startup_calibration_s)):
+        ticks = float(seconds or 0.0) * fc
+        if not ticks <= MAX_TICKS:
+            _refuse(
+                key,
+                f"{seconds:g} s is {ticks:.3g} ticks at control_hz {fc:g}; at most {MAX_TICKS:.4g} ticks "
+                f"({MAX_TICKS / fc:.4g} s) are allowed (docs/errors.md, Limits)",
+            )
 
 
 def check_record_index(scn: Scenario, n_runs: int, file: str | Path | None) -> None:

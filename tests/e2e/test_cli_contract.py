@@ -117,7 +117,7 @@ REFUSALS = [
         "exposure-longer-than-run",
         ("run", M, *_s("metrics.exposure_s=100"), "--out", "out"),
         f"{M}: metrics.exposure_s: ",
-        "longer than the measured part",
+        "longer than metrics.window_s",
     ),
     # family 7: what crashed with a traceback
     Refusal(
@@ -160,12 +160,12 @@ REFUSALS = [
     Refusal("seeds-not-int", ("run", M, "--seeds", "abc"), "run: --seeds: ", "integer"),
     Refusal("compare-seeds-1", ("compare", M, "--seeds", "1"), "compare: --seeds: ", "greater than or equal to 2"),
     Refusal("workers-0", ("sweep", str(DATA / "sweeps" / "small.yaml"), "--workers", "0"), "sweep: --workers: ", ""),
-    Refusal("out-empty", ("run", M, "--out", ""), "run: --out: ", "not the working folder"),
+    Refusal("out-empty", ("run", M, "--out", ""), "run: --out: ", "not the current folder"),
     Refusal(
         "out-parent",
         ("fit-gyro", "{F}/noise.csv", "--column", "c", "--sample-hz", "1", "--out", ".."),
         "fit-gyro: --out: ",
-        "above it",
+        "current folder or one of its parents",
     ),
     Refusal(
         "address-bad",
@@ -193,7 +193,7 @@ REFUSALS = [
         "fit-1e300",
         ("fit-gyro", "{F}/huge.csv", "--column", "gyro_z_dps", "--sample-hz", "100", "--out", "out"),
         "{F}/huge.csv: --column: ",
-        "not a gyro rate",
+        "beyond any gyro's range",
     ),
     Refusal(
         "fit-no-rows",
@@ -364,11 +364,13 @@ def _run_diverged(tmp_path: Path, home: Path, *sets: str) -> tuple[int, str, str
 
 
 def test_mujoco_instability_ends_the_run_diverged(tmp_path, home) -> None:
-    """A base-rate PSD of 1e300: MuJoCo warns and resets (it does not raise); the run was
-    reported ok with a rate error of 0.0.  Now: exit 1, diverged, the warning named, an
-    empty stderr (MuJoCo's text kept off it) and no MUJOCO_LOG.TXT in the working folder."""
+    """A base-rate PSD of 1e300 made MuJoCo warn and reset (it does not raise), and the run
+    was reported ok with a rate error of 0.0; the base rate is now bounded up front, so a
+    linear-vibration PSD of 1e300 (not bounded: its effect on the rates goes through the
+    plant) reaches MuJoCo.  Exit 1, diverged, the warning named, an empty stderr (MuJoCo's
+    text kept off it) and no MUJOCO_LOG.TXT in the working folder."""
     code, out, err, doc = _run_diverged(
-        tmp_path, home, "disturbance.base_rate.random=[{axis: pitch, psd: [[1, 1e300], [10, 1e300]]}]"
+        tmp_path, home, "disturbance.linear_vibration.random=[{axis: z, psd: [[5, 1e300], [200, 1e300]]}]"
     )
     assert code == 1, err
     assert err == ""
@@ -379,10 +381,15 @@ def test_mujoco_instability_ends_the_run_diverged(tmp_path, home) -> None:
 
 
 def test_overflowing_metrics_are_a_divergence_not_ok(tmp_path, home) -> None:
-    """A command step of 1e300 deg/s: the loop's signals stay finite but the metrics
-    overflow; this was status ok with null metrics."""
+    """A command step of 1e300 deg/s was status ok with null metrics (the loop's signals
+    stay finite but the metrics overflow); such a command is now refused up front unless the
+    gyro's range and the divergence rate are raised with it, and then it is a divergence."""
     code, _out, err, doc = _run_diverged(
-        tmp_path, home, "command.steps=[{axis: azimuth, amplitude_dps: 1e300, start_s: 1}]"
+        tmp_path,
+        home,
+        "metrics.divergence_rate_dps=1e300",
+        "gyro.range_dps=1e300",
+        "command.steps=[{axis: azimuth, amplitude_dps: 1e200, start_s: 1}]",
     )
     assert code == 1, err
     assert doc["status"] == "diverged"

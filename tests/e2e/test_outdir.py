@@ -119,7 +119,7 @@ def test_view_refuses_an_unreadable_recording(cwd: Path) -> None:
     (cwd / "d.rrd").mkdir()
     _one_line_2(_losim("view", "e.rrd", "--web"), "e.rrd: is empty")
     _one_line_2(_losim("view", "t.rrd", "--web"), "t.rrd: is not a rerun recording")
-    _one_line_2(_losim("view", "d.rrd", "--web"), "d.rrd: is not a file")
+    _one_line_2(_losim("view", "d.rrd", "--web"), "d.rrd: is a folder")
     _one_line_2(_losim("view", "nope.rrd", "--web"), "nope.rrd: no such recording")
 
 

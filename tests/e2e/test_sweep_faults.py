@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from sim.core.outdir import MARKER
 from sim.studies.sweep import plan
 from sim.studies.sweep_store import decode
 from tests.paths import ROOT
@@ -155,4 +156,5 @@ def test_sweep_killed_and_resumed_stores_every_point_once(tmp_path: Path) -> Non
     assert sorted(x["point_id"] for x in recs) == sorted([first[0]["point_id"], *ids])  # garbage dropped
     for pid, rec in again.items():
         assert json.dumps(rec["axes"], sort_keys=True) == json.dumps(resumed[pid]["axes"], sort_keys=True)
-    assert not [f.name for f in out.iterdir() if f.name.startswith(".")]  # no hidden leftovers
+    hidden = [f.name for f in out.iterdir() if f.name.startswith(".") and f.name != MARKER]
+    assert not hidden  # no hidden leftovers (the marker is losim's own)

@@ -17,7 +17,7 @@ from models.gyro import GyroConfig, resolve_gyro
 from models.motor import MotorConfig
 from sim.core.scenario import load_scenario, validate
 from sim.studies.compare import load_configs
-from sim.studies.sweep import load_sweep, points
+from sim.studies.sweep import load_sweep, plan
 from tests.paths import DATA, ROOT
 
 MINIMAL = DATA / "scenarios" / "minimal.yaml"
@@ -41,7 +41,7 @@ def test_every_shipped_file_reads_exactly_as_before(path: Path) -> None:
     if rel[:2] == ("models", "presets"):
         (GyroConfig if rel[2] == "gyros" else MotorConfig).model_validate(new)
     elif "sweeps" in rel:
-        assert points(load_sweep(path))
+        assert plan(path)[2]
     elif "configs" in rel:
         assert load_configs(path)
     elif isinstance(new, dict) and "name" in new:
@@ -165,15 +165,20 @@ def test_a_sweep_file_is_read_strictly(tmp_path: Path) -> None:
 def test_sweep_grid_values_reach_the_scenario_as_written(tmp_path: Path) -> None:
     """A boolean grid value is ``true`` in its --set item (not Python's ``True``, a string)."""
     f = tmp_path / "sweep.yaml"
-    f.write_text(f"scenario: {MINIMAL}\ngrid: {{output.recording: [true, false], duration_s: [3, 4.5]}}\n")
-    pts = points(load_sweep(f))
-    got = {(s.output.recording, s.duration_s) for s in (load_scenario(MINIMAL, list(p.overrides)) for p in pts)}
-    assert got == {(True, 3.0), (True, 4.5), (False, 3.0), (False, 4.5)}
-    f.write_text(f"scenario: {MINIMAL}\ngrid: {{name: ['1e3', '12', x y, 'true', null]}}\n")
-    names = [load_scenario(MINIMAL, list(p.overrides)).name for p in points(load_sweep(f))[:4]]
+    from sim.studies.sweep import _yaml_value
+
+    for v in (True, False):  # (a sweep forces output.recording off: the --set text alone)
+        assert _yaml_value(v) == str(v).lower()
+        assert load_scenario(MINIMAL, [f"output.recording={_yaml_value(v)}"]).output.recording is v
+    f.write_text(f"scenario: {MINIMAL}\ngrid: {{duration_s: [3, 4.5]}}\n")
+    got = {load_scenario(MINIMAL, list(p.overrides)).duration_s for p in plan(f)[2]}
+    assert got == {3.0, 4.5}
+    f.write_text(f"scenario: {MINIMAL}\ngrid: {{name: ['1e3', '12', x y, 'true']}}\n")
+    names = [load_scenario(MINIMAL, list(p.overrides)).name for p in plan(f)[2]]
     assert names == ["1e3", "12", "x y", "true"]  # strings stay strings
-    with pytest.raises(ScenarioError, match=r"name: Input should be a valid string \(got None\)"):
-        load_scenario(MINIMAL, list(points(load_sweep(f))[4].overrides))
+    f.write_text(f"scenario: {MINIMAL}\ngrid: {{name: ['a', null]}}\n")
+    with pytest.raises(ScenarioError, match=r"name.*Input should be a valid string \(got None\)"):
+        plan(f)
 
 
 @pytest.mark.parametrize(
