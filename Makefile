@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-fast lint bench clean
+.PHONY: run test test-fast fuzz lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,7 +16,8 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/losim compare scenarios/quickstart.yaml --denoisers none,lowpass,wavelet-causal --seeds 8 --out out/quickstart
 
-# every tier: tests/unit (fast), tests/oracle (the physics against its oracles), tests/e2e (CLI, sweeps, Ray)
+# every tier: tests/unit (fast), tests/oracle (the physics against its oracles), tests/e2e (CLI, sweeps, Ray),
+# tests/fuzz (hostile inputs through the CLI, about a minute)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/pytest -n 2 --dist loadfile -q
@@ -24,6 +25,11 @@ test: $(STAMP)
 # the unit tier only (under a minute on 2 cores once the numba cache is warm)
 test-fast: $(STAMP)
 	$(BIN)/pytest -n 2 --dist loadfile -q tests/unit
+
+# the fuzz tier, longer: FUZZ_EXAMPLES cases of the cheapest target (the others scale with it; hours at 2000)
+FUZZ_EXAMPLES ?= 2000
+fuzz: $(STAMP)
+	LOSIM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/pytest -n 2 --dist load -q tests/fuzz
 
 bench: $(STAMP)
 	$(BIN)/losim bench
