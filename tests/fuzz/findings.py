@@ -34,7 +34,7 @@ def signature(target: str, violation: str, outcome: Outcome | dict) -> str:
     if violation.startswith("timeout"):
         return f"{target}: timeout in {hang_site(Outcome(**o))}"
     rule = violation.split(":")[0] if "(exit 3)" in violation else violation
-    rule = re.sub(r"'[^']*'|\[[^\]]*\]|\d+(\.\d+)?", "#", rule)
+    rule = re.sub(r"'[^']*'|\[[^\]]*\]|\d+\.\d+|\d{2,}", "#", rule)
     return f"{target}: {rule[:120]}"
 
 
