@@ -24,7 +24,7 @@ from tests.paths import ROOT
 
 _DEC_INT = re.compile(r"[-+]?[0-9]+")
 _DEC_FLOAT = re.compile(r"[-+]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][-+]?[0-9]+)?")
-_FINITE_WORDS = {"true", "false", "null", "~", ""}
+_FINITE_WORDS = {"null", "~", ""}
 
 
 @cache
@@ -63,9 +63,11 @@ def lax(node: yaml.ScalarNode, kind: str) -> str | None:
     what = "number" if kind == "num" else "boolean"
     if node.tag != "tag:yaml.org,2002:str" and (node.style or not node.tag.startswith("tag:yaml.org,2002:")):
         return None  # an explicit tag on a quoted scalar, or a local tag: not this rule's business
-    if node.style or node.tag == "tag:yaml.org,2002:str":
+    if node.style:
         return f"the string {text!r} taken for a {what}"
     if kind == "num":
+        if node.tag == "tag:yaml.org,2002:bool":
+            return f"the boolean {text!r} taken for a number"
         if text.lower() in _FINITE_WORDS or _DEC_INT.fullmatch(text) or _DEC_FLOAT.fullmatch(text):
             return None
         if text.lower() in (".inf", "+.inf", "-.inf", ".nan"):
