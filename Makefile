@@ -29,7 +29,7 @@ test-fast: $(STAMP)
 # the fuzz tier, longer: FUZZ_EXAMPLES cases of the cheapest target (the others scale with it; hours at 2000)
 FUZZ_EXAMPLES ?= 2000
 fuzz: $(STAMP)
-	LOSIM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/pytest -n 2 --dist load -q tests/fuzz
+	LOSIM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/pytest -n 2 --dist load -q -m fuzz tests/fuzz
 
 bench: $(STAMP)
 	$(BIN)/losim bench

@@ -58,7 +58,8 @@ class Expect:
 
     ``command``: the losim command; ``out``: the output folder (None: the command has
     none); ``case_dir``: the working folder, which held only ``inputs`` before the call;
-    ``time_bound``: seconds.
+    ``time_bound``: seconds; ``sandbox``: an ancestor of ``case_dir`` that holds nothing
+    but the folders down to it (writes outside the working folder show there).
     """
 
     command: str
@@ -67,6 +68,7 @@ class Expect:
     inputs: frozenset[str] = frozenset()
     time_bound: float = 20.0
     extra: dict[str, Any] = field(default_factory=dict)
+    sandbox: Path | None = None  # an ancestor of case_dir that holds nothing else
 
 
 def _is_num(v: Any) -> bool:
@@ -201,11 +203,21 @@ def _fit_outputs(out_dir: Path) -> list[str]:
 
 
 def _new_entries(e: Expect) -> list[str]:
-    """Entries of the working folder that were not there (besides the output folder)."""
-    keep = set(e.inputs) | set(e.extra.get("allowed", ()))
-    if e.out is not None and e.out.parent == e.case_dir:
-        keep.add(e.out.name)
-    return sorted(p.name for p in e.case_dir.iterdir() if p.name not in keep)
+    """What the call created besides its inputs and its output folder: in the working
+    folder, and (with ``e.sandbox``) anywhere else in the sandbox, whose only other content
+    is the chain of folders down to the working folder.  ``e.extra["allowed"]``: absolute
+    paths the invocation was asked to write (a sweep's ``store``)."""
+    allowed = {Path(p) for p in e.extra.get("allowed", ())}
+    keep = set(e.inputs)
+    if e.out is not None:
+        allowed.add(e.out)
+    found = [p for p in e.case_dir.iterdir() if p.name not in keep and p not in allowed]
+    if e.sandbox is not None:
+        level = e.case_dir
+        while level != e.sandbox and e.sandbox in level.parents:
+            found += [p for p in level.parent.iterdir() if p != level and p not in allowed]
+            level = level.parent
+    return sorted(str(p.relative_to(e.sandbox)) if e.sandbox else p.name for p in found)
 
 
 def where_raised(outcome: Outcome) -> str:

@@ -147,3 +147,12 @@ def test_bomb_and_alias() -> None:
     doc = Y.from_python({"a": 1, "b": {"c": 2}})
     Y.anchor_alias(doc, (0,), (1, 0), "n")
     assert yaml.safe_load(Y.emit(doc)) == {"a": 1, "b": {"c": 1}}
+
+
+def test_a_write_outside_the_working_folder_is_named(tmp_path: Path) -> None:
+    case = tmp_path / "a" / "b" / "case0"
+    case.mkdir(parents=True)
+    (tmp_path / "a" / "x").write_text("escaped ../../x")
+    e = Expect("validate", case, None, frozenset(), 20.0, sandbox=tmp_path)
+    got = violations(outcome(0, stdout="s.yaml: ok (s, 1 ticks)\n"), e)
+    assert any("a/x" in v for v in got), got

@@ -42,6 +42,8 @@ from tests.fuzz.runner import Losim, Outcome, run_process
 from tests.fuzz.strict import problems, set_problems, strict_violations
 from tests.paths import ROOT
 
+pytestmark = pytest.mark.fuzz
+
 #: Examples per target in ``make test`` (tuned to about a minute in all on 2 quiet cores).
 DEFAULT = {"validate": 40, "sets": 30, "run": 5, "sweep": 3, "configs": 3, "denoisers": 4, "fit": 8, "process": 3}
 _BASE = DEFAULT["validate"]
@@ -81,7 +83,8 @@ class Cases:
     """Fresh working folders, three levels deep (a ``../../x`` stays inside the temp root)."""
 
     def __init__(self, root: Path) -> None:
-        self.root = root / "a" / "b" / "c"
+        self.sandbox = root / "sandbox"
+        self.root = self.sandbox / "a" / "b" / "c"
         self.n = itertools.count()
         self.failures: list[str] = []
 
@@ -93,6 +96,7 @@ class Cases:
         return d
 
     def judge(self, target: str, files: dict[str, bytes], notes: list[str], o: Outcome, e: Expect, strict=()) -> None:
+        e.sandbox = self.sandbox
         broken = violations(o, e) + list(strict)
         log(target, notes, o, broken)
         if broken:
@@ -102,9 +106,12 @@ class Cases:
             if not KEEP_GOING:
                 raise AssertionError(msg)
         shutil.rmtree(e.case_dir, ignore_errors=True)
-        for p in e.case_dir.parent.iterdir():  # anything a case wrote beside its folder
-            if not p.name.startswith("case"):
-                shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink()
+        level = e.case_dir
+        while level != self.sandbox:  # anything a case wrote outside its folder
+            for p in level.parent.iterdir():
+                if p != level:
+                    shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink()
+            level = level.parent
 
     def done(self) -> None:
         assert not self.failures, f"{len(self.failures)} failing cases; the first:\n{self.failures[0]}"
@@ -213,7 +220,7 @@ def test_mutated_sweep_files(losim: Losim, cases: Cases) -> None:
             d / "out",
             frozenset(files),
             BOUND["sweep"] * _SCALE,
-            {"store": store, "allowed": [store.name] if store else []},
+            {"store": store, "allowed": [store] if store else []},
         )
         cases.judge("sweep", files, notes, o, e, _file_of_sets_violations(o.code, text))
 
@@ -244,7 +251,7 @@ def _file_of_sets_violations(code: int, text: bytes) -> list[str]:
 def _sweep_store(text: bytes, d: Path) -> Path | None:
     try:
         store = yaml.safe_load(text).get("store")
-        return (d / store) if isinstance(store, str) and store else None
+        return (d / store).resolve() if isinstance(store, str) and store else None
     except Exception:  # noqa: BLE001
         return None
 
