@@ -15,6 +15,8 @@ import gzip
 import numpy as np
 from hypothesis import strategies as st
 
+from tests.fuzz.strategies import uniform
+
 CELLS = ["nan", "NaN", "inf", "-inf", "1e300", "-1e300", "1e-320", "", "abc", "0x10", "1,5", "1e400", " ", "--"]
 HZ = ["100", "100", "100", "0", "-1", "nan", "inf", "1e308", "1e-308", "abc", "100.5", "1", "1e6", "-0"]
 UNITS = ["dps", "dps", "dps", "rps", "deg", "", "DPS"]
@@ -29,10 +31,10 @@ EDITS = (
 def gyro_csv(draw) -> tuple[str, bytes, list[str], list[str]]:
     """``(file name, content, [--column C, --sample-hz F, --units U], notes)``."""
     notes: list[str] = []
-    n = draw(st.sampled_from([0, 1, 10, 999, 1000, 1200, 3000]))
+    n = draw(uniform([0, 1, 10, 999, 1000, 1200, 3000]))
     seed = draw(st.integers(0, 2**16))
     rng = np.random.default_rng(seed)
-    rate_col = draw(st.sampled_from(["gx_dps", "g_rps", "rate"]))
+    rate_col = draw(uniform(["gx_dps", "g_rps", "rate"]))
     t = np.arange(n) / 100.0
     x = rng.normal(0.0, 0.05, n)
     cols = {"t_s": [f"{v:.6f}" for v in t], rate_col: [f"{v:.6g}" for v in x]}
@@ -42,10 +44,10 @@ def gyro_csv(draw) -> tuple[str, bytes, list[str], list[str]]:
     crlf = bom = False
     blank = 0
     for _ in range(draw(st.integers(0, 3))):
-        edit = draw(st.sampled_from(EDITS))
+        edit = draw(uniform(EDITS))
         notes.append(edit)
         if edit == "constant":
-            c = draw(st.sampled_from(["0.5", "1e300", "-7"]))
+            c = draw(uniform(["0.5", "1e300", "-7"]))
             cols[rate_col] = [c] * n
             notes[-1] += f" ({c})"
         elif edit == "zeros":
@@ -53,8 +55,8 @@ def gyro_csv(draw) -> tuple[str, bytes, list[str], list[str]]:
         elif edit == "cells" and n:
             for _ in range(draw(st.integers(1, 5))):
                 i = draw(st.integers(0, n - 1))
-                c = draw(st.sampled_from(CELLS))
-                col = draw(st.sampled_from(list(cols)))
+                c = draw(uniform(CELLS))
+                col = draw(uniform(list(cols)))
                 cols[col][i] = c
                 notes[-1] += f" ({col} row {i}: {c!r})"
         elif edit == "short-row" and n:
@@ -63,7 +65,7 @@ def gyro_csv(draw) -> tuple[str, bytes, list[str], list[str]]:
             i = draw(st.integers(0, n - 1))
             cols[rate_col][i] = cols[rate_col][i] + ",1,2"
         elif edit == "rename-header" and header:
-            header[-1] = draw(st.sampled_from(["", "gx dps", "gx_dps ", "ü", "t_s", "1.5", '"gx_dps"']))
+            header[-1] = draw(uniform(["", "gx dps", "gx_dps ", "ü", "t_s", "1.5", '"gx_dps"']))
             notes[-1] += f" ({header[-1]!r})"
         elif edit == "dup-header" and header:
             header = [header[-1]] * len(header)
@@ -86,7 +88,7 @@ def gyro_csv(draw) -> tuple[str, bytes, list[str], list[str]]:
         elif edit == "comment-after":
             tail_comment = True
         elif edit == "movement" and header is not None:
-            moving = draw(st.sampled_from(["none", "all", "half"]))
+            moving = draw(uniform(["none", "all", "half"]))
             mv = {"none": [0] * n, "all": [1] * n, "half": [int(i >= n // 2) for i in range(n)]}[moving]
             cols["movement"] = [str(v) for v in mv]
             header = list(cols)
@@ -106,14 +108,14 @@ def gyro_csv(draw) -> tuple[str, bytes, list[str], list[str]]:
             lines.append("# a comment in the data")
     text = ("\r\n" if crlf else "\n").join(lines) + "\n"
     data = (b"\xef\xbb\xbf" if bom else b"") + text.encode()
-    name = draw(st.sampled_from(["rec.csv", "rec.csv", "rec.csv.gz", "rec.csv.gz", "rec.txt"]))
+    name = draw(uniform(["rec.csv", "rec.csv", "rec.csv.gz", "rec.csv.gz", "rec.txt"]))
     if name.endswith(".gz") and draw(st.booleans()):
         data = gzip.compress(data, mtime=0)
     elif name.endswith(".gz"):
         notes.append("plain text named .gz")
-    column = draw(st.sampled_from([rate_col] * 6 + ["t_s", "movement", "nope", "", rate_col + " "]))
+    column = draw(uniform([rate_col] * 6 + ["t_s", "movement", "nope", "", rate_col + " "]))
     matching = "rps" if rate_col.endswith("_rps") else "dps"
-    units = draw(st.sampled_from([matching] * 4 + UNITS))
-    opts = ["--column", column, "--sample-hz", draw(st.sampled_from(HZ)), "--units", units]
+    units = draw(uniform([matching] * 4 + UNITS))
+    opts = ["--column", column, "--sample-hz", draw(uniform(HZ)), "--units", units]
     notes.insert(0, f"{n} rows, seed {seed}")
     return name, data, opts, notes

@@ -74,12 +74,19 @@ BOMBS = [(3, 3), (5, 5), (6, 6), (4, 10), (7, 5), (8, 5)]  # (levels, fanout): a
 BROKEN = ["[", "]", "{", "{a: ", "'", '"', "[1,2", "- a", "a: b: c", "&a", "*", "!", "|", ">", "%YAML 1.1",
           "---", "...", "#", "? a", "@x", "`x`", "\x07", "\udcff"]  # fmt: skip
 
+
+def uniform(seq) -> st.SearchStrategy:
+    """An element of ``seq``, about uniformly (``sampled_from`` leans on the first ones)."""
+    seq = list(seq)
+    return st.integers(0, 2**32 - 1).map(lambda i: seq[i % len(seq)])
+
+
 _safe_text = st.text(alphabet=st.characters(blacklist_characters="/\\\x00", blacklist_categories=("Cs",)), max_size=12)
 
 
 def scalars(short: bool = False) -> st.SearchStrategy:
     """Scalar values: extremes, booleans, null, strings (and moderate numbers unless short)."""
-    base = st.sampled_from(EXTREME) | st.sampled_from([True, False, None]) | st.sampled_from(STRINGS) | _safe_text
+    base = uniform(EXTREME) | uniform([True, False, None]) | uniform(STRINGS) | _safe_text
     if not short:
         base = base | st.integers(-5, 5000) | st.floats(-1e4, 1e4, allow_nan=False)
     return base
@@ -91,7 +98,7 @@ _LONG_BAIT = ("1:30", "1:30:00", "1_000", "1e3", "1E3")
 
 def raw_fragments(short: bool = False) -> st.SearchStrategy:
     frags = [f for f in TAGS + COERCION if not (short and f in _LONG_BAIT)]
-    return st.sampled_from(frags).map(Y.Raw) | st.sampled_from(BOMBS).map(lambda lf: Y.bomb(*lf))
+    return uniform(frags).map(Y.Raw) | uniform(BOMBS).map(lambda lf: Y.bomb(*lf))
 
 
 def values(short: bool = False) -> st.SearchStrategy:
@@ -133,7 +140,7 @@ _TEXT_OPS = ("truncate", "tab", "drop-line", "dup-line", "bom", "bad-utf8", "nul
 
 
 def _text_mutation(draw, text: str, notes: list[str]) -> bytes:
-    op = draw(st.sampled_from(_TEXT_OPS))
+    op = draw(uniform(_TEXT_OPS))
     lines = text.splitlines(keepends=True)
     i = draw(st.integers(0, max(len(lines) - 1, 0)))
     notes.append(f"text: {op} (line {i + 1})")
@@ -156,14 +163,14 @@ def _text_mutation(draw, text: str, notes: list[str]) -> bytes:
     elif op == "multi-doc":
         return (text + "---\nname: second\n").encode()
     elif op == "directive":
-        head = draw(st.sampled_from(["%YAML 1.1", "%YAML 1.2", "%YAML 2.0", "%TAG ! tag:x,2000:"]))
+        head = draw(uniform(["%YAML 1.1", "%YAML 1.2", "%YAML 2.0", "%TAG ! tag:x,2000:"]))
         return (head + "\n---\n" + text).encode()
     elif op == "huge-comment":
         return (text + "# " + "x" * 3_000_000 + "\n").encode()
     elif op == "not-a-mapping":
-        return draw(st.sampled_from(["- a\n- b\n", "just a string\n", "42\n", "null\n", "[1, 2\n"])).encode()
+        return draw(uniform(["- a\n- b\n", "just a string\n", "42\n", "null\n", "[1, 2\n"])).encode()
     elif op == "empty":
-        return draw(st.sampled_from([b"", b"\n", b"# only a comment\n", b"---\n", b"..."]))
+        return draw(uniform([b"", b"\n", b"# only a comment\n", b"---\n", b"..."]))
     return "".join(lines).encode()
 
 
@@ -177,23 +184,23 @@ BOOL_BAIT = ["yes", "no", "on", "off", "y", "n", "True", "FALSE", "'true'", '"fa
 def perturbation(draw, current, short: bool):
     """A value of the same kind as ``current`` (a number for a number...), pushed to its limits."""
     if isinstance(current, bool):
-        return Y.Raw(draw(st.sampled_from(BOOL_BAIT)))
+        return Y.Raw(draw(uniform(BOOL_BAIT)))
     if isinstance(current, (int, float)):
-        nums = st.sampled_from(EXTREME)
+        nums = uniform(EXTREME)
         if not short:
             nums = nums | st.integers(-5, 5000) | st.floats(-1e4, 1e4)
         bait = [b for b in NUMBER_BAIT if b not in _LONG_BAIT] if short else NUMBER_BAIT
-        return draw(nums | st.sampled_from(bait).map(Y.Raw) | st.just(-current if current else 1e-9))
+        return draw(nums | uniform(bait).map(Y.Raw) | st.just(-current if current else 1e-9))
     if isinstance(current, str):
-        return draw(st.sampled_from(STRINGS) | _safe_text)
+        return draw(uniform(STRINGS) | _safe_text)
     if isinstance(current, list):
-        how = draw(st.sampled_from(["empty", "append", "long", "shorten", "nest"]))
+        how = draw(uniform(["empty", "append", "long", "shorten", "nest"]))
         if how == "empty":
             return []
         if how == "append":
             return [*current, draw(values(short))]
         if how == "long":
-            return [current[0] if current else 0] * draw(st.sampled_from([4, 100, 10_000]))
+            return [current[0] if current else 0] * draw(uniform([4, 100, 10_000]))
         if how == "shorten":
             return current[:-1]
         return [current]
@@ -212,18 +219,18 @@ def mutate_tree(draw, doc: Y.YMap, short: bool, notes: list[str], extra=None, op
 
     vals = values(short) if extra is None else st.one_of(values(short), extra)
     ops = ops or OPS_ANY
-    for _ in range(draw(st.sampled_from([1, 1, 1, 1, 2, 2, 3, 4]))):
+    for _ in range(draw(uniform([1, 1, 1, 1, 2, 2, 3, 4]))):
         ps = Y.paths(doc)
-        op = draw(st.sampled_from(ops if ps else ["add-key"]))
+        op = draw(uniform(ops if ps else ["add-key"]))
         if op == "add-key":
-            keys = draw(st.sampled_from(schema_keys()) | _safe_text.filter(bool)).split(".")
+            keys = draw(uniform(schema_keys()) | _safe_text.filter(bool)).split(".")
             kind = kind_of(".".join(keys))
             typed = {"num": 1.0, "bool": True}.get(kind) if kind and draw(st.integers(0, 3)) else None
             v = draw(vals if typed is None else perturbation(typed, short))
             Y.insert(doc, keys, v)
             notes.append(f"set {'.'.join(keys)} = {Y.flow(v)[:120]}")
             continue
-        p = draw(st.sampled_from(ps))
+        p = draw(uniform(ps))
         where = Y.dotted(doc, p)
         if op == "delete":
             Y.delete(doc, p)
@@ -238,7 +245,7 @@ def mutate_tree(draw, doc: Y.YMap, short: bool, notes: list[str], extra=None, op
             Y.duplicate_key(doc, p, v)
             notes.append(f"{where} written twice, the second = {Y.flow(v)[:120]}")
         elif op == "alias":
-            q = draw(st.sampled_from(ps))
+            q = draw(uniform(ps))
             a, b = sorted((p, q))
             merge = draw(st.booleans())
             Y.anchor_alias(doc, a, b, f"a{len(notes)}", merge=merge)
@@ -260,7 +267,7 @@ def yaml_text(draw, tree: Y.YMap, short: bool = False, extra=None, text_p: float
 @st.composite
 def scenario_file(draw, short: bool = False) -> tuple[str, bytes, list[str]]:
     """``(base scenario name, mutated YAML bytes, notes)``."""
-    path = draw(st.sampled_from(SCENARIOS))
+    path = draw(uniform(SCENARIOS))
     tree = short_run_tree(str(path), recording=draw(st.integers(0, 5)) == 0) if short else base_tree(str(path))
     ops = OPS_DEEP if short or draw(st.booleans()) else OPS_ANY
     data, notes = draw(yaml_text(tree, short, text_p=0.05 if short else 0.15, ops=ops))
@@ -285,7 +292,7 @@ GARBAGE_KEYS = [
 def set_value(short: bool = False) -> st.SearchStrategy:
     """The VALUE of a --set: YAML text of every kind, or broken YAML."""
     return st.one_of(
-        st.sampled_from([f for f in TAGS + COERCION + BROKEN if not (short and f in _LONG_BAIT)]),
+        uniform([f for f in TAGS + COERCION + BROKEN if not (short and f in _LONG_BAIT)]),
         values(short).map(Y.flow),
         _safe_text,
     )
@@ -294,8 +301,8 @@ def set_value(short: bool = False) -> st.SearchStrategy:
 @st.composite
 def set_item(draw, scenario: str, short: bool = False) -> str:
     """One ``KEY=VALUE`` (sometimes without ``=``, or with two)."""
-    key = draw(st.sampled_from(_tree_keys(scenario)) | st.sampled_from(schema_keys()) | st.sampled_from(GARBAGE_KEYS))
-    shape = draw(st.sampled_from(["kv"] * 8 + ["no-eq", "two-eq", "only-eq"]))
+    key = draw(uniform(_tree_keys(scenario)) | uniform(schema_keys()) | uniform(GARBAGE_KEYS))
+    shape = draw(uniform(["kv"] * 8 + ["no-eq", "two-eq", "only-eq"]))
     if shape == "no-eq":
         return key
     if shape == "only-eq":
@@ -326,12 +333,12 @@ def denoiser_spec(draw) -> str:
     items = []
     for _ in range(draw(st.integers(1, 3))):
         if draw(st.integers(0, 4)) == 0:
-            items.append(draw(st.sampled_from(SPEC_GARBAGE)))
+            items.append(draw(uniform(SPEC_GARBAGE)))
             continue
-        name = draw(st.sampled_from(sorted(DENOISER_PARAMS)))
+        name = draw(uniform(sorted(DENOISER_PARAMS)))
         parts = [name]
         for _ in range(draw(st.integers(0, 2))):
-            key = draw(st.sampled_from(DENOISER_PARAMS[name] or ["x"]) | _safe_text)
+            key = draw(uniform(DENOISER_PARAMS[name] or ["x"]) | _safe_text)
             parts.append(f"{key}={draw(set_value(short=True))}")
         items.append(":".join(parts))
-    return draw(st.sampled_from([",", ", ", ",,", ";"])).join(items)
+    return draw(uniform([",", ", ", ",,", ";"])).join(items)

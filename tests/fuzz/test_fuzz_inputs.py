@@ -153,7 +153,7 @@ def test_validate_set_items(losim: Losim, cases: Cases) -> None:
     @fuzz_settings("sets")
     @given(data=st.data())
     def one(data):
-        path = data.draw(st.sampled_from(S.SCENARIOS))
+        path = data.draw(S.uniform(S.SCENARIOS))
         sets = data.draw(st.lists(S.set_item(str(path)), min_size=1, max_size=4))
         files = {"scenario.yaml": path.read_bytes()}
         d = cases.new(files)
@@ -180,7 +180,7 @@ def test_short_runs_of_mutated_scenarios(losim: Losim, cases: Cases) -> None:
     def one(case, data):
         base, text, notes = case
         sets = data.draw(st.lists(S.set_item(str(MINIMAL), short=True), max_size=1))
-        extra = data.draw(st.sampled_from(CLI_GARBAGE))
+        extra = data.draw(S.uniform(CLI_GARBAGE))
         files = {"scenario.yaml": text}
         d = cases.new(files)
         argv = ["run", "scenario.yaml", "--out", "out", *[x for s in sets for x in ("--set", s)], *extra]
