@@ -33,6 +33,10 @@ def signature(target: str, violation: str, outcome: Outcome | dict) -> str:
         return f"{target}: traceback {where_raised(Outcome(**o))}"
     if violation.startswith("timeout"):
         return f"{target}: timeout in {hang_site(Outcome(**o))}"
+    if violation.startswith("accepted: duplicate key"):
+        return f"{target}: accepted: duplicate key"
+    if violation.startswith("accepted: "):  # accepted: KEY: WHY -> the loader's rule, whatever the key
+        return f"{target}: accepted: {violation.split(': ', 2)[-1]}"
     rule = violation.split(":")[0] if "(exit 3)" in violation else violation
     rule = re.sub(r"'[^']*'|\[[^\]]*\]|\d+\.\d+|\d{2,}", "#", rule)
     return f"{target}: {rule[:120]}"

@@ -34,6 +34,8 @@ EXTREME = [
     math.nan, math.inf, -math.inf, 0.0, -0.0, 0, -1, 1, 2,
     2**31, 2**53 + 1, 2**63, 2**64 + 1, -(2**63) - 1, 10**30, 10**400, -(10**400),
 ]  # fmt: skip
+#: Extremes that a positive number key accepts (they get past the schema, into the design and the run).
+POSITIVE_EXTREME = [1e308, 1.7976931348623157e308, 1e300, 1e-300, 1e-308, 5e-324, 2**53 + 1, 2**63, 10**30]
 STRINGS = [
     "", " ", "x" * 300, "x" * 20_000, "ü∂ĳ漢字🚀", "\u202e\u200b", "../../x", "..", ".", "a/b",
     "/", "/dev/null", "/dev/zero", "~", "%s%n%x", "${HOME}", "\t", "a\nb", "none", "null",
@@ -186,7 +188,7 @@ def perturbation(draw, current, short: bool):
     if isinstance(current, bool):
         return Y.Raw(draw(uniform(BOOL_BAIT)))
     if isinstance(current, (int, float)):
-        nums = uniform(EXTREME)
+        nums = uniform(EXTREME) | uniform(POSITIVE_EXTREME)
         if not short:
             nums = nums | st.integers(-5, 5000) | st.floats(-1e4, 1e4)
         bait = [b for b in NUMBER_BAIT if b not in _LONG_BAIT] if short else NUMBER_BAIT
@@ -300,7 +302,13 @@ def set_value(short: bool = False) -> st.SearchStrategy:
 
 @st.composite
 def set_item(draw, scenario: str, short: bool = False) -> str:
-    """One ``KEY=VALUE`` (sometimes without ``=``, or with two)."""
+    """One ``KEY=VALUE``: half of them a key of the scenario with a value of its type pushed
+    to an extreme, the others any key (of the schema, or garbage) with any value, sometimes
+    without ``=`` or with two."""
+    if draw(st.booleans()):
+        doc = base_tree(scenario)
+        p = draw(uniform(Y.paths(doc)))
+        return f"{Y.dotted(doc, p)}={Y.flow(draw(perturbation(Y.get(doc, p), short)))}"
     key = draw(uniform(_tree_keys(scenario)) | uniform(schema_keys()) | uniform(GARBAGE_KEYS))
     shape = draw(uniform(["kv"] * 8 + ["no-eq", "two-eq", "only-eq"]))
     if shape == "no-eq":

@@ -154,7 +154,7 @@ def test_validate_set_items(losim: Losim, cases: Cases) -> None:
     @given(data=st.data())
     def one(data):
         path = data.draw(S.uniform(S.SCENARIOS))
-        sets = data.draw(st.lists(S.set_item(str(path)), min_size=1, max_size=4))
+        sets = [data.draw(S.set_item(str(path))) for _ in range(data.draw(S.uniform([1, 1, 1, 2, 3])))]
         files = {"scenario.yaml": path.read_bytes()}
         d = cases.new(files)
         argv = ["validate", "scenario.yaml"] + [x for s in sets for x in ("--set", s)]
@@ -328,14 +328,28 @@ def test_console_script_says_what_the_fork_says(losim: Losim, cases: Cases, tmp_
         base, data, notes = case
         files = {"scenario.yaml": data}
         argv = ["validate", "scenario.yaml"] + [x for s in sets for x in ("--set", s)]
-        d = cases.new(files)
-        real = run_process(argv, d, tmp_path / "home", 60 * _SCALE)
-        e = Expect("validate", d, None, frozenset(files), 60 * _SCALE)
-        cases.judge(
-            "process", files, [f"base {base}", *notes, *sets], real, e, strict_violations(real.code, data, sets)
-        )
+        notes = [f"base {base}", *notes, *sets]
+        strict = strict_violations
         d = cases.new(files)
         forked = losim.run(argv, d, 60 * _SCALE)
+        cases.judge(
+            "validate",
+            files,
+            notes,
+            forked,
+            Expect("validate", d, None, frozenset(files), 60 * _SCALE),
+            strict(forked.code, data, sets),
+        )
+        d = cases.new(files)
+        real = run_process(argv, d, tmp_path / "home", 60 * _SCALE)
+        cases.judge(
+            "process",
+            files,
+            notes,
+            real,
+            Expect("validate", d, None, frozenset(files), 60 * _SCALE),
+            strict(real.code, data, sets),
+        )
         assert (forked.code, forked.stderr) == (real.code, real.stderr), (
             f"{real.summary()}\nforked:\n{forked.summary()}"
         )
