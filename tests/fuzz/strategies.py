@@ -221,7 +221,7 @@ def mutate_tree(draw, doc: Y.YMap, short: bool, notes: list[str], extra=None, op
 
     vals = values(short) if extra is None else st.one_of(values(short), extra)
     ops = ops or OPS_ANY
-    for _ in range(draw(uniform([1, 1, 1, 1, 2, 2, 3, 4]))):
+    for _ in range(1 if draw(st.integers(0, 9)) < 6 else draw(uniform([2, 3, 4]))):
         ps = Y.paths(doc)
         op = draw(uniform(ops if ps else ["add-key"]))
         if op == "add-key":
@@ -232,6 +232,8 @@ def mutate_tree(draw, doc: Y.YMap, short: bool, notes: list[str], extra=None, op
             Y.insert(doc, keys, v)
             notes.append(f"set {'.'.join(keys)} = {Y.flow(v)[:120]}")
             continue
+        if op == "perturb":  # a value, not a section: what gets past the schema
+            ps = [q for q in ps if not isinstance(Y.get(doc, q), (Y.YMap, Y.Anchored))] or ps
         p = draw(uniform(ps))
         where = Y.dotted(doc, p)
         if op == "delete":

@@ -167,7 +167,7 @@ def test_validate_set_items(losim: Losim, cases: Cases) -> None:
 
 
 CLI_GARBAGE = [
-    [], [], [], [], ["--seeds", "0"], ["--seeds", "-5"], ["--seeds", "abc"], ["--seeds", "99999999999999999999"],
+    *[[]] * 32, ["--seeds", "0"], ["--seeds", "-5"], ["--seeds", "abc"], ["--seeds", "99999999999999999999"],
     ["--bogus"], ["--set"], ["--set", "="], ["--out"],
 ]  # fmt: skip
 
