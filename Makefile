@@ -26,10 +26,12 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/pytest -n 2 --dist loadfile -q tests/unit
 
-# the fuzz tier, longer: FUZZ_EXAMPLES cases of the cheapest target (the others scale with it; hours at 2000)
+# the fuzz tier, longer: FUZZ_EXAMPLES cases of the cheapest target (the others scale with it; hours at 2000);
+# FUZZ_SEED=N draws another fixed sequence of cases than make test's
 FUZZ_EXAMPLES ?= 2000
+FUZZ_SEED ?=
 fuzz: $(STAMP)
-	LOSIM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/pytest -n 2 --dist load -q -m fuzz tests/fuzz
+	LOSIM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) LOSIM_FUZZ_SEED=$(FUZZ_SEED) $(BIN)/pytest -n 2 --dist load -q -m fuzz tests/fuzz
 
 bench: $(STAMP)
 	$(BIN)/losim bench

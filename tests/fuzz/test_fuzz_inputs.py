@@ -17,7 +17,8 @@ forked child said (the console-script path).
 Hypothesis is derandomized (the same cases on every run) and does not shrink (a failing
 case is reported with its mutations instead).  ``make test`` runs the default example
 counts (about a minute on 2 quiet cores); ``make fuzz`` sets ``LOSIM_FUZZ_EXAMPLES`` (the
-examples of the cheapest target; the others scale with it).  See tests/fuzz/findings.py for
+examples of the cheapest target; the others scale with it) and ``LOSIM_FUZZ_SEED`` (another
+fixed sequence of cases: ``make fuzz FUZZ_SEED=2``).  See tests/fuzz/findings.py for
 ``LOSIM_FUZZ_FINDINGS`` / ``LOSIM_FUZZ_KEEP_GOING`` (collect every failure, not the first).
 """
 
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
 from tests.fuzz import csvtext
@@ -61,15 +62,18 @@ def examples(target: str) -> int:
 
 
 def fuzz_settings(target: str):
+    """Derandomized settings (``LOSIM_FUZZ_SEED=N``: another fixed sequence of cases instead)."""
     phases = [Phase.explicit, Phase.generate] + ([Phase.shrink] if os.environ.get("LOSIM_FUZZ_SHRINK") else [])
-    return settings(
-        derandomize=True,
+    fixed = os.environ.get("LOSIM_FUZZ_SEED", "")
+    config = settings(
+        derandomize=not fixed,
         database=None,
         deadline=None,
         max_examples=examples(target),
         phases=phases,
         suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
     )
+    return (lambda f: seed(int(fixed))(config(f))) if fixed else config
 
 
 @pytest.fixture(scope="module")
