@@ -259,7 +259,7 @@ def violations(outcome: Outcome, e: Expect) -> list[str]:
         v.append(f"traceback: {where_raised(outcome)}: {outcome.exception.get('message', '')[:200]}")
     elif "Traceback (most recent call last)" in text:
         v.append("traceback printed")
-    if PWNED in text:
+    if any(line.strip() == PWNED for line in outcome.stdout.splitlines()):  # print()'s own line
         v.append("a YAML python tag was executed")
     if outcome.orphans:
         v.append(f"orphan processes after exit: {outcome.orphans}")

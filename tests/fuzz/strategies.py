@@ -348,7 +348,11 @@ def denoiser_spec(draw) -> str:
         name = draw(uniform(sorted(DENOISER_PARAMS)))
         parts = [name]
         for _ in range(draw(st.integers(0, 2))):
-            key = draw(uniform(DENOISER_PARAMS[name] or ["x"]) | _safe_text)
+            known = DENOISER_PARAMS[name]
+            if known and draw(st.booleans()):  # a parameter it has, a number pushed to an extreme
+                parts.append(f"{draw(uniform(known))}={Y.flow(draw(perturbation(1.0, short=True)))}")
+                continue
+            key = draw(uniform(known or ["x"]) | _safe_text)
             parts.append(f"{key}={draw(set_value(short=True))}")
         items.append(":".join(parts))
     return draw(uniform([",", ", ", ",,", ";"])).join(items)
