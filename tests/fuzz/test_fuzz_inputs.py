@@ -71,7 +71,12 @@ def fuzz_settings(target: str):
         deadline=None,
         max_examples=examples(target),
         phases=phases,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
+        suppress_health_check=[
+            HealthCheck.too_slow,
+            HealthCheck.data_too_large,
+            HealthCheck.filter_too_much,
+            HealthCheck.large_base_example,
+        ],
     )
     return (lambda f: seed(int(fixed))(config(f))) if fixed else config
 
