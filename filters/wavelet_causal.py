@@ -17,8 +17,10 @@ Structure (an undecimated difference pyramid, per run and axis)::
 ``h`` is the wavelet's scaling filter, scaled to unit DC gain (a rescaled a trous bank),
 in its minimum-phase ordering (the smaller delay of ``dec_lo`` / ``rec_lo``).  The details
 telescope: with every threshold at zero the clipped parts are exactly zero, so the output
-is the input with **zero delay**, bit for bit (``latency_s = 0``; no band is delayed to align
-with another, so there is no alignment delay to state).  What thresholding removes is
+is the input with **zero delay**, bit for bit (``latency_s = 0`` then; no band is delayed to
+align with another, so there is no alignment delay to state).  With thresholds above zero,
+``latency_s`` is the small-signal delay below (1.5 ms for the defaults): the group delay
+measured for a signal near the noise, the case the loop must be designed for.  What thresholding removes is
 the part of each band below its threshold: for a signal far above the thresholds the
 output is the input (minus ``T_j`` per band, as for any soft threshold); for noise and small
 signals, where every detail is clipped, the output is ``a_M``, the causal low-pass
@@ -241,6 +243,7 @@ class CausalWaveletDenoiser:
         # noise-propagation norms of this bank (seed eq. 25 with G -> delta - H)
         norms = np.empty(m)
         cascade = np.array([1.0])
+        cascades = [cascade]
         for j in range(1, m + 1):
             hj = _dilate(h, 2 ** (j - 1))
             gj = -hj
@@ -248,6 +251,7 @@ class CausalWaveletDenoiser:
             eq = np.convolve(cascade, gj)
             norms[j - 1] = math.sqrt(float(eq @ eq))
             cascade = np.convolve(cascade, hj)
+            cascades.append(cascade)
         self.norms = norms
         self._cascade = cascade
         k = params.threshold_k
@@ -259,6 +263,16 @@ class CausalWaveletDenoiser:
         else:
             tconst = np.zeros(m)
         self._tconst = np.ascontiguousarray(tconst)
+        # the small-signal path: x minus every band whose threshold can be above zero
+        clipped = tconst > 0 if not self._online else np.full(m, k > 0)
+        path = np.zeros(cascade.size)
+        path[0] = 1.0
+        for j in np.flatnonzero(clipped):
+            band = np.zeros(cascade.size)
+            band[: cascades[j].size] += cascades[j]
+            band[: cascades[j + 1].size] -= cascades[j + 1]
+            path -= band
+        self._latency_s = float(np.arange(path.size) @ path) / self.sample_hz
         self._coef = np.ascontiguousarray(k * norms * math.sqrt(math.pi / 2.0))
         self._alpha = 1.0 - math.exp(-1.0 / (params.sigma_time_s * self.sample_hz))
         self._beta = 1.0 - self._alpha
@@ -267,8 +281,11 @@ class CausalWaveletDenoiser:
     # -- facts ------------------------------------------------------------------------
     @property
     def latency_s(self) -> float:
-        """0: with every threshold at zero the output is the input, undelayed (module docstring)."""
-        return 0.0
+        """Low-frequency group delay for small signals, s: that of the input minus every band whose
+        threshold can be above zero (the small-signal path, :attr:`small_signal_latency_s`, for the
+        usual thresholds; 0 with every threshold at zero).  A signal far above the thresholds is
+        delayed less (module docstring); the loop is designed for the worst case."""
+        return self._latency_s
 
     @property
     def small_signal_latency_s(self) -> float:

@@ -165,10 +165,10 @@ def test_with_every_detail_clipped_the_output_is_the_small_signal_low_pass() -> 
 
 
 def test_the_loop_choice_latency_and_phase_lags() -> None:
-    """Haar, M = 2: 0 s pass-through; small-signal delay 1.5 ms, lag 0.54 / 2.7 / 10.8 deg."""
+    """Haar, M = 2: small-signal delay 1.5 ms (the reported latency), lag 0.54 / 2.7 / 10.8 deg."""
     den = causal()
     assert den.params.wavelet == "haar" and den.params.levels == 2
-    assert den.latency_s == 0.0
+    assert den.latency_s == pytest.approx(1.5e-3)
     assert den.small_signal_latency_s == pytest.approx(1.5e-3)
     lag = den.describe()["small_signal_phase_lag_deg"]
     np.testing.assert_allclose([lag[1.0], lag[5.0], lag[20.0]], [0.54, 2.7, 10.8], atol=1e-9)
