@@ -267,6 +267,9 @@ class RunMetrics:
     elevation: AxisMetrics
     time_s: float | None = None
     reason: str | None = None
+    #: Per axis whose predictions are of low confidence, ``{"level": "low", "reasons": [...]}``
+    #: (``sim.core.loop_checks.low_confidence_reasons``); axes of normal confidence are absent.
+    predicted_confidence: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -288,6 +291,7 @@ class RunMetrics:
             status=d["status"],
             time_s=d.get("time_s"),
             reason=d.get("reason"),
+            predicted_confidence=d.get("predicted_confidence"),
             **{a: AxisMetrics.from_dict(d["axes"][a]) for a in AXES},
         )
 
@@ -298,6 +302,8 @@ class RunMetrics:
             d["time_s"] = self.time_s
             d["reason"] = self.reason
         d["axes"] = {a: getattr(self, a).as_dict() for a in AXES}
+        if self.predicted_confidence:
+            d["predicted_confidence"] = self.predicted_confidence
         return d
 
 
@@ -401,6 +407,14 @@ class Run:
     def metrics(self) -> tuple[RunMetrics, ...]:
         return tuple(RunMetrics.from_dict(r) for r in self._runs)
 
+    @property
+    def loop_warnings(self) -> list[str]:
+        """Warnings about the linear loop (``sim.core.loop_checks.loop_warnings``): unstable,
+        or PM < 30 deg or GM < 6 dB; empty for a sound loop (``metrics.json``'s ``loop_warnings``)."""
+        from sim.core.loop_checks import loop_warnings
+
+        return [w for ws in loop_warnings(self.resolved.loops, self.resolved.reports).values() for w in ws]
+
     def metrics_list(self) -> list[dict]:
         """The per-run metrics as dictionaries (``metrics.json``'s ``runs``, with ``seed``)."""
         return self._runs
@@ -416,6 +430,7 @@ class Run:
             "seed": scn.seed,
             "status": "ok" if all(r["status"] == "ok" for r in runs) else "diverged",
         }
+        doc["loop_warnings"] = self.loop_warnings
         if one:
             doc.update({k: v for k, v in runs[0].items() if k != "seed"})
         else:

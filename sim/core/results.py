@@ -12,12 +12,21 @@ import numpy as np
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
 from sim.core.atomic import atomic_dir, atomic_write_bytes, atomic_write_text
+from sim.core.loop_checks import linear_model_stable, low_confidence_reasons
 from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
 
 # atomic_dir and atomic_write_* live in sim.core.atomic; imported here for the writers.
-__all__ = ["run_metrics", "atomic_dir", "atomic_write_bytes", "atomic_write_text", "write_json", "predictions"]
+__all__ = [
+    "run_metrics",
+    "atomic_dir",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "write_json",
+    "predictions",
+    "predictions_with_confidence",
+]
 
 
 def _clean(x):
@@ -35,7 +44,16 @@ def _clean(x):
 
 
 def predictions(res: SimResult) -> dict[str, dict[str, float]]:
-    """Linear-model predictions per axis, where the model applies.
+    """Linear-model predictions per axis, where the model applies (:func:`predictions_with_confidence`)."""
+    return predictions_with_confidence(res)[0]
+
+
+def predictions_with_confidence(res: SimResult) -> tuple[dict[str, dict[str, float]], dict[str, list[str]]]:
+    """Linear-model predictions per axis, where the model applies, and per axis the reasons
+    for low confidence in them (``sim.core.loop_checks.low_confidence_reasons``; empty: normal).
+
+    An axis whose linear loop is not asymptotically stable gets no predictions at all (a
+    linear model that is not stable predicts nothing).
 
     Every metric but the peak from the general model (:func:`_general_predictions`,
     ``controllers.predict``), where it applies; and, with precedence for its keys, the
@@ -45,11 +63,30 @@ def predictions(res: SimResult) -> dict[str, dict[str, float]]:
     motion or command adds to the rate error.
     """
     b = res.built
+    out: dict[str, dict[str, float]] = {a: {} for a in AXES}
+    general = _general_predictions(res, out)
+    _closed_forms(res, out)
+    conf = _confidence(b, general)
+    for axis in AXES:
+        if not linear_model_stable(b.loops[axis], b.reports[axis]):
+            out[axis].clear()
+            conf[axis] = []
+    return out, conf
+
+
+def _confidence(b, general) -> dict[str, list[str]]:
+    eqv = {
+        a: (general.axes[a].coulomb_equiv_viscous if general is not None and a in general.axes else 0.0) for a in AXES
+    }
+    return {a: low_confidence_reasons(b.loops[a], b.reports[a], eqv[a]) for a in AXES}
+
+
+def _closed_forms(res: SimResult, out: dict[str, dict[str, float]]) -> None:
+    """The closed forms of the rate-noise issue (:func:`predictions_with_confidence`), into ``out``."""
+    b = res.built
     scn = b.scenario
     g = b.gyro
     noise = g.noise
-    out: dict[str, dict[str, float]] = {a: {} for a in AXES}
-    _general_predictions(res, out)
     white = (
         noise is not None
         and getattr(noise, "model", "") == "ieee"
@@ -59,7 +96,7 @@ def predictions(res: SimResult) -> dict[str, dict[str, float]]:
         and g.quantization_dps == 0
     )
     if not white:
-        return out
+        return
     quiet = not scn.command.steps and not scn.command.sines and _no_base(scn)
     for a in AXES:  # the closed forms below take precedence for the keys they set
         for k in ("rate_noise_ratio", "gyro_noise_var_dps2") + (
@@ -84,10 +121,9 @@ def predictions(res: SimResult) -> dict[str, dict[str, float]]:
         if quiet:
             out[axis]["rate_error_var_dps2"] = ratio * var
             out[axis]["rate_error_rms_dps"] = math.sqrt(ratio * var)
-    return out
 
 
-def _general_predictions(res: SimResult, out: dict[str, dict[str, float]]) -> None:
+def _general_predictions(res: SimResult, out: dict[str, dict[str, float]]):
     """The general linear-model predictions (``controllers.predict``): every metric but the
     peak, from the scenario's gyro noise PSD and base-motion PSD, for an LTI (or no)
     denoiser and no rate command; Coulomb friction linearised.  The run's own length
@@ -100,20 +136,21 @@ def _general_predictions(res: SimResult, out: dict[str, dict[str, float]]) -> No
     scn = b.scenario
     n_done = res.n_done or scn.n_ticks
     if n_done / scn.control_hz <= scn.metrics.warmup_s + scn.metrics.window_s:
-        return
+        return None
     if n_done != scn.n_ticks:
         b = replace(b, scenario=scn.model_copy(update={"duration_s": n_done / scn.control_hz}))
     try:
         pred = predict_built(b)
     except (ValueError, np.linalg.LinAlgError):  # a prediction must never fail a run
-        return
+        return None
     if not pred.applies:
-        return
+        return None
     for axis, ap in pred.axes.items():
         for k in GENERAL_KEYS:
             v = ap.metrics.get(k)
             if v is not None and math.isfinite(v):
                 out[axis][k] = float(v)
+    return pred
 
 
 def _no_base(scn) -> bool:
@@ -144,7 +181,7 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
                 mt.window_s,
                 mt.exposure_s,
             )
-    pred = predictions(res) if predict else {axis: {} for axis in AXES}
+    pred, conf = predictions_with_confidence(res) if predict else ({axis: {} for axis in AXES}, {})
     if ok_len:
         _non_finite_is_divergence(res, met)
     out = []
@@ -165,7 +202,11 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
             if pred[axis]:
                 d["predicted"] = dict(pred[axis])
             axes[axis] = d
-        out.append({"seed": seed, **status, "axes": axes})
+        run = {"seed": seed, **status, "axes": axes}
+        low = {a: conf[a] for a in AXES if conf.get(a) and pred[a]}
+        if low:  # beside the axes: their keys are the metrics (and "predicted")
+            run["predicted_confidence"] = {a: {"level": "low", "reasons": r} for a, r in low.items()}
+        out.append(run)
     return out
 
 

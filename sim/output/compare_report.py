@@ -51,7 +51,8 @@ def compare_tables(cr: CompareResult) -> list[Table]:
                     # the linear model's prediction; flagged (!) when outside the 95 % CI of the
                     # simulated mean and more than 10 % from it
                     bad = m["prediction_flag"]
-                    s += f"\n[{'red' if bad else 'dim'}]lin {m['predicted']:.4g}{' !' if bad else ''}[/]"
+                    tag = "lin?" if "predicted_confidence" in ax else "lin"  # low confidence: footnote
+                    s += f"\n[{'red' if bad else 'dim'}]{tag} {m['predicted']:.4g}{' !' if bad else ''}[/]"
                 if den != cr.reference:
                     lo, hi = m["diff_to_ref"] - m["diff_ci95"], m["diff_to_ref"] + m["diff_ci95"]
                     mark = "green" if hi < 0 else ("red" if lo > 0 else "dim")
@@ -59,8 +60,21 @@ def compare_tables(cr: CompareResult) -> list[Table]:
                 cells.append(s)
             lp = ax["loop"]
             cells += [f"{ax['drift_rms_urad_per_s']:.4g}", f"{lp['phase_margin_deg']:.1f}", f"{lp['bandwidth_hz']:.1f}"]
-            t.add_row(f"{den}\n[dim]gains: {cr.summary['configs'][den]['gains']}[/dim]", *cells)
+            warn = "\n[bold red]! loop: see WARNING[/]" if cr.summary["configs"][den]["loop_warnings"][axis] else ""
+            t.add_row(f"{den}\n[dim]gains: {cr.summary['configs'][den]['gains']}[/dim]{warn}", *cells)
         out.append(t)
+    return out
+
+
+def compare_footnotes(cr: CompareResult) -> list[str]:
+    """The loop warnings (loud) and why a ``lin?`` figure is of low confidence, per configuration."""
+    out = []
+    for den, c in cr.summary["configs"].items():
+        out += [f"[bold red]WARNING[/] {den}: {w}" for ws in c["loop_warnings"].values() for w in ws]
+        for axis in AXES:
+            low = c["axes"][axis].get("predicted_confidence")
+            if low:
+                out.append(f"lin? {den}, {axis}: low confidence: " + "; ".join(low["reasons"]))
     return out
 
 
@@ -142,6 +156,8 @@ def compare_main(
         write_outputs(cr, tmp)
     for t in compare_tables(cr):
         console.print(t)
+    for line in compare_footnotes(cr):
+        console.print(line)
     diverged = [
         (d, m["seed"], m.get("reason", "")) for d, r in cr.runs.items() for m in r.metrics if m["status"] != "ok"
     ]

@@ -8,67 +8,22 @@ from __future__ import annotations
 from pathlib import Path
 
 from rich.console import Console
-from rich.table import Table
 
 from sim import api
 from sim.core.limits import check_disk, check_run
+from sim.core.loop_checks import loop_warnings
 from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
+from sim.output.run_tables import footnotes, metrics_table, run_table
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
-
-_COLS = (
-    ("jitter_rms_urad", "jitter RMS µrad"),
-    ("exposure_jitter_rms_urad", "exposure jitter µrad"),
-    ("peak_urad", "peak µrad"),
-    ("drift_urad_per_s", "drift µrad/s"),
-    ("los_random_walk_urad_rts", "LOS RW µrad/√s"),
-    ("rate_error_rms_dps", "rate err RMS °/s"),
-    ("gyro_noise_var_dps2", "σ² (°/s)²"),
-    ("rate_noise_ratio", "ε_V²/σ²"),
-)
 
 
 def run_scenario(path: Path, sets: list[str], n_seeds: int = 1, full_record: bool = True):
     """Load, build and simulate; return ``(built, result, metrics list)`` (``sim.api``)."""
     run = api.simulate(api.resolve(path, sets), n_seeds, full_record=full_record)
     return run.resolved, run.result, run.metrics_list()
-
-
-def metrics_table(name: str, runs: list[dict]) -> Table:
-    """A rich table of the per-axis metrics of every run (linear-model predictions beside them).
-
-    One row per metric and one column per run and axis, so that a single run fits an
-    80-column terminal (a column per metric did not: every cell was cut to "…").
-    """
-    t = Table(title=f"losim · {name}", show_lines=False)
-    t.add_column("metric")
-    for r in runs:
-        for axis in AXES:
-            t.add_column(f"{axis} (seed {r['seed']})" if len(runs) > 1 else axis, justify="right")
-    status = []
-    for r in runs:
-        # the reason is too long for a cell: run_and_write prints it under the table
-        cell = "ok" if r["status"] == "ok" else f"[red]diverged at {r['time_s']:.3f} s[/red]"
-        status += [cell] * len(AXES)
-    t.add_row("status", *status)
-    for key, label in _COLS:
-        cells = []
-        for r in runs:
-            for axis in AXES:
-                m = r["axes"][axis]
-                v = m.get(key)
-                s = "—" if v is None else f"{v:.4g}"
-                pred = m.get("predicted", {})
-                if key in pred:
-                    s += f" (lin {pred[key]:.4g})"
-                elif key == "drift_urad_per_s" and "drift_rms_urad_per_s" in pred:
-                    # drift has a random sign: the model predicts its RMS over seeds
-                    s += f" (lin RMS {pred['drift_rms_urad_per_s']:.4g})"
-                cells.append(s)
-        t.add_row(label, *cells)
-    return t
 
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
@@ -89,7 +44,11 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     scn = run.scenario
     api.write(run, out)
     console = Console()
-    console.print(metrics_table(scn.name, run.metrics_list()))
+    runs = run.metrics_list()
+    warnings = loop_warnings(run.resolved.loops, run.resolved.reports)
+    console.print(run_table(scn.name, runs, console.width, warnings))
+    for line in footnotes(runs, warnings):
+        console.print(line)
     for r in run.metrics:
         if not r.ok:
             console.print(f"[red]seed {r.seed} diverged[/red] at t = {r.time_s:.4f} s: {r.reason}")

@@ -230,7 +230,10 @@ def run_configs(
 
 
 def summarise(cr: CompareResult) -> dict:
-    """Means, CIs, paired differences to the reference, drift RMS, loop figures."""
+    """Means, CIs, paired differences to the reference, drift RMS, loop figures and warnings
+    (``sim.core.loop_checks``), the confidence of the predictions."""
+    from sim.core.loop_checks import loop_warnings
+
     out: dict = {"scenario": cr.scenario.name, "seeds": cr.seeds, "reference": cr.reference, "configs": {}}
     for den, run in cr.runs.items():
         d: dict = {
@@ -239,6 +242,7 @@ def summarise(cr: CompareResult) -> dict:
             "gains": run.gains,
             "pi": {a: {"kp": lp.kp, "ki": lp.ki} for a, lp in run.built.loops.items()},
             "status": {m["seed"]: m["status"] for m in run.metrics},
+            "loop_warnings": loop_warnings(run.built.loops, run.built.reports),
             "axes": {},
         }
         for axis in AXES:
@@ -274,6 +278,9 @@ def summarise(cr: CompareResult) -> dict:
             m, h = mean_ci(ddf) if ddf.size else (np.nan, np.nan)
             ax["drift_diff_to_ref"] = {"mean": float(m), "ci95": float(h)}
             ax["loop"] = run.loop[axis]
+            low = run.metrics[0].get("predicted_confidence", {}).get(axis) if run.metrics else None
+            if low:
+                ax["predicted_confidence"] = low
             d["axes"][axis] = ax
         out["configs"][den] = d
     return out

@@ -1,0 +1,129 @@
+"""How far to trust a run's linear loop: margins, stability, and the confidence of its predictions.
+
+* :func:`loop_warnings`: per axis, a warning when the designed (or given) linear loop is
+  unstable, not asymptotically stable, or has a phase margin under :data:`PM_MIN_DEG` or a
+  gain margin under :data:`GM_MIN_DB`.  Printed loudly by the run and compare tables and
+  stored as ``loop_warnings`` in ``metrics.json``.
+* :func:`linear_model_stable`: whether a ``(lin ...)`` figure from the axis' linear model is
+  a prediction at all (an unstable linear model predicts nothing; its figures are dropped).
+* :func:`low_confidence_reasons`: why an axis' predictions are of low confidence: Coulomb
+  friction whose equivalent viscous friction is more than :data:`FRICTION_RATIO` times the
+  viscous and back-EMF terms together (the random-input describing function then carries
+  the loop), or a loop so close to instability that the figures hang on what the model
+  leaves out.  The table marks them ``(lin? ...)``; ``metrics.json`` stores
+  ``predicted_confidence``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = [
+    "PM_MIN_DEG",
+    "GM_MIN_DB",
+    "FRICTION_RATIO",
+    "loop_warnings",
+    "linear_model_stable",
+    "low_confidence_reasons",
+]
+
+#: A phase margin below this (deg) is warned about.
+PM_MIN_DEG = 30.0
+#: A gain margin below this (dB) is warned about.
+GM_MIN_DB = 6.0
+#: Coulomb friction dominates when its equivalent viscous friction exceeds this many times the
+#: viscous and back-EMF terms together.
+FRICTION_RATIO = 3.0
+_TOL = 1e-9
+
+
+def _unstable_poles(loop: Any, rep: Any) -> tuple[list[complex], list[complex]]:
+    """``(outside, on)``: closed-loop poles outside and on the unit circle.  The neutral pole
+    at ``z = 1`` of a loop with a cable spring is not counted: the PI integrator is
+    cancelled by the plant's zero at DC (the rate is blind to a constant angle), a mode the
+    command does not excite (``controllers.pi.check_design`` accepts it too)."""
+    outside = [q for q in rep.poles_z if abs(q) > 1.0 + _TOL]
+    cable = float(getattr(loop.plant, "stiffness_nm_per_rad", 0.0)) > 0
+    on = [q for q in rep.poles_z if abs(abs(q) - 1.0) <= _TOL and not (cable and abs(q - 1.0) <= 1e-6)]
+    return outside, on
+
+
+def linear_model_stable(loop: Any, rep: Any) -> bool:
+    """True when the axis' linear closed loop (its :class:`controllers.linear_loop.AxisLoop`
+    and :class:`controllers.linear_loop.LoopReport`) is asymptotically stable, so that its
+    figures are predictions."""
+    outside, on = _unstable_poles(loop, rep)
+    return not outside and not on
+
+
+def _margins(rep: Any) -> tuple[float, float]:
+    return float(rep.phase_margin_deg), float(rep.gain_margin_db)
+
+
+def loop_warnings(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, list[str]]:
+    """Per axis (``loops``, ``reports``: ``Resolved.loops`` and ``Resolved.reports``), the
+    warnings about its linear loop (empty for a loop with PM >= 30 deg and GM >= 6 dB that
+    is asymptotically stable)."""
+    out: dict[str, list[str]] = {}
+    for axis, rep in reports.items():
+        w: list[str] = []
+        outside, on = _unstable_poles(loops[axis], rep)
+        pm, gm = _margins(rep)
+        if outside:
+            q = max(outside, key=abs)
+            w.append(
+                f"{axis}: the linear loop is UNSTABLE (closed-loop pole z={q:.4g}, |z|={abs(q):.4g}); "
+                "the run's figures are not those of a working loop and no (lin ...) figure is given"
+            )
+        elif on:
+            w.append(
+                f"{axis}: the linear loop is not asymptotically stable (pole z={on[0]:.6g} on the unit "
+                "circle); no (lin ...) figure is given"
+            )
+        low = [f"PM {pm:.1f}° < {PM_MIN_DEG:g}°"] if math.isfinite(pm) and pm < PM_MIN_DEG else []
+        if math.isfinite(gm) and gm < GM_MIN_DB:
+            low.append(f"GM {gm:.1f} dB < {GM_MIN_DB:g} dB")
+        if low and not outside:
+            w.append(
+                f"{axis}: the loop is nearly unstable ({', '.join(low)}; kp={rep.kp:.4g}, ki={rep.ki:.4g}): "
+                "expect more jitter than the linear model says; lower the gains or the bandwidth"
+            )
+        elif low:
+            w.append(f"{axis}: {', '.join(low)}")
+        out[axis] = w
+    return out
+
+
+def low_confidence_reasons(loop: Any, rep: Any, coulomb_equiv_viscous: float) -> list[str]:
+    """Why the predictions of one axis are of low confidence (empty: normal confidence).
+
+    Parameters
+    ----------
+    loop
+        The axis' :class:`controllers.linear_loop.AxisLoop` (plant, motor, amplifier mode).
+    rep
+        Its :class:`controllers.linear_loop.LoopReport`.
+    coulomb_equiv_viscous
+        The equivalent viscous friction of its linearised Coulomb friction, N·m·s/rad
+        (``controllers.predict.AxisPrediction.coulomb_equiv_viscous``; 0 without).
+    """
+    out = []
+    b = float(loop.plant.viscous_nms_per_rad)
+    m = loop.motor
+    bemf = (
+        m.torque_constant_nm_per_a * m.back_emf_v_s_per_rad / m.resistance_ohm if loop.amplifier == "voltage" else 0.0
+    )
+    linear = b + bemf
+    if coulomb_equiv_viscous > FRICTION_RATIO * linear:
+        out.append(
+            f"Coulomb friction dominates: its equivalent viscous friction {coulomb_equiv_viscous:.3g} N·m·s/rad is "
+            f"{coulomb_equiv_viscous / linear if linear > 0 else math.inf:.3g}x the viscous and back-EMF terms "
+            f"({linear:.3g}); the describing-function linearisation is poor there"
+        )
+    pm, gm = _margins(rep)
+    if (math.isfinite(pm) and pm < PM_MIN_DEG) or (math.isfinite(gm) and gm < GM_MIN_DB):
+        out.append(
+            f"the loop is nearly unstable (PM {pm:.1f}°, GM {gm:.1f} dB): the figures hang on what the model leaves out"
+        )
+    return out
