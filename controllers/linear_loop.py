@@ -76,6 +76,8 @@ class LoopReport:
     kp: float
     ki: float
     notes: list[str] = field(default_factory=list)
+    #: Design warnings (``controllers.pi.check_design``: a slow, lightly damped mode).
+    warnings: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
         """JSON-friendly form (poles as [re, im])."""
@@ -88,6 +90,7 @@ class LoopReport:
             "phase_margin_deg": self.phase_margin_deg,
             "gain_margin_db": self.gain_margin_db,
             "crossover_hz": self.crossover_hz,
+            **({"warnings": list(self.warnings)} if self.warnings else {}),
         }
 
 

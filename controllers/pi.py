@@ -63,6 +63,11 @@ class ControllerConfig(StrictModel):
     anti_windup: Literal["clamp", "none"] = Field(
         "clamp", description="Integrator anti-windup: clamp the integrator at saturation, or none."
     )
+    strict: bool = Field(
+        False,
+        description="Refuse a design that leaves a slow, lightly damped closed-loop mode (else it goes "
+        "through with a warning naming the mode's damping and step share); `--strict` sets it.",
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> ControllerConfig:
@@ -71,6 +76,11 @@ class ControllerConfig(StrictModel):
         if self.gains is not None and set(self.gains) != {"azimuth", "elevation"}:
             raise ValueError("gains needs both azimuth and elevation")
         return self
+
+
+#: A closed-loop mode with a damping ratio under this is "lightly damped": a slow one warns
+#: (a structural resonance the loop is too fast for), it is not refused (``check_design``).
+LIGHT_DAMPING = 0.2
 
 
 class DesignError(ValueError):
@@ -100,13 +110,18 @@ def design_pi(loop: AxisLoop, spec: ClosedLoopSpec) -> tuple[float, float]:
     return float(kp), float(ki)
 
 
-def check_design(loop: AxisLoop, spec: ClosedLoopSpec, axis: str) -> LoopReport:
-    """Refuse a design whose other poles neither are >= 3x faster nor cancelled.
+def check_design(loop: AxisLoop, spec: ClosedLoopSpec, axis: str, strict: bool = False) -> LoopReport:
+    """Check a design on two levels: refuse what a PI cannot do, warn about a slow mode.
 
-    A pole other than the dominant pair passes when its decay rate ``-Re(s)`` is at least
-    3 ``xi w_n``, or when its mode's share of the command step response ``|r/(1-p)|`` (the
-    residue of the closed loop at that pole, ``scipy.signal.residuez``) is under 5 %: a
-    closed-loop zero cancels it.  Raises :class:`DesignError`.
+    Refused (:class:`DesignError`): negative gains, a closed-loop pole outside or on the
+    unit circle (but a cable's cancelled neutral pole).  A pole other than the dominant
+    pair is *sound* when its decay rate ``-Re(s)`` is at least 3 ``xi w_n``, or when its
+    mode's share of the command step response ``|r/(1-p)|`` (the residue of the closed loop
+    at that pole, ``scipy.signal.residuez``) is under 5 %: a closed-loop zero cancels it.
+    Otherwise the design is refused, but for a lightly damped oscillatory mode (closed-loop
+    damping under :data:`LIGHT_DAMPING`: a structural resonance the loop is too fast for),
+    with which the design goes through with a warning in ``LoopReport.warnings`` that names the mode's frequency,
+    closed-loop damping and step share and what to do; with ``strict`` it is refused.
     """
     key = "controller.closed_loop"
     t = loop.t
@@ -142,10 +157,23 @@ def check_design(loop: AxisLoop, spec: ClosedLoopSpec, axis: str) -> LoopReport:
             continue
         if share < 0.05:
             continue
-        raise DesignError(
-            f"{key}: {spec.natural_hz} Hz / damping {spec.damping} on {axis} leaves a closed-loop "
+        what = (
+            f"{spec.natural_hz} Hz / damping {spec.damping} on {axis} leaves a closed-loop "
             f"pole at s={sq.real:.4g}{sq.imag:+.4g}j rad/s, neither 3x faster than the dominant "
             f"pair (decay {xi * wn:.4g}/s) nor cancelled (step share {share:.1%} >= 5%)"
+        )
+        f_mode = abs(sq) / (2 * math.pi)
+        zeta = -sq.real / abs(sq) if abs(sq) > 0 else 1.0
+        if strict or sq.imag == 0 or zeta >= LIGHT_DAMPING:
+            # strict, or a slow real or well-damped pole: the spec is not what the loop does
+            raise DesignError(f"{key}: {what}")
+        if sq.imag < 0:
+            continue  # the conjugate of a mode warned about
+        rep.warnings.append(
+            f"{axis}: a lightly damped closed-loop mode at {f_mode:.4g} Hz (closed-loop damping {zeta:.3g}, "
+            f"{share:.1%} of the step response) is slower than 3x the dominant pair and not cancelled "
+            f"({what}); lower controller.closed_loop.natural_hz, or put a notch at {f_mode:.3g} Hz "
+            f"(denoiser notch); controller.strict / --strict refuses this design"
         )
     return rep
 

@@ -74,13 +74,21 @@ def load(path: str | Path, sets: Iterable[str] = ()) -> Scenario:
     return load_scenario(Path(path), list(sets))
 
 
-def resolve(scenario: Scenario | str | Path, sets: Iterable[str] = (), *, file: str | Path | None = None) -> Resolved:
+def resolve(
+    scenario: Scenario | str | Path,
+    sets: Iterable[str] = (),
+    *,
+    file: str | Path | None = None,
+    strict: bool = False,
+) -> Resolved:
     """Resolve a scenario (a :class:`Scenario` or a file path) once: presets, plants,
     designed PI gains, the loop's blocks and reports (``Resolved.reports[axis]``).
 
     A path is loaded with ``sets`` applied.  A :class:`Scenario` takes no ``sets`` (load
     it with them); pass ``file`` so that its relative paths (``gimbal.model_file``, a
-    base-rate CSV) resolve beside it and errors name it.
+    base-rate CSV) resolve beside it and errors name it.  ``strict`` (as ``--strict``,
+    ``controller.strict: true``) refuses a design that leaves a slow, lightly damped mode
+    instead of warning about it (``Resolved.reports[axis].warnings``).
     """
     from sim.core.resolve import resolve as _resolve
 
@@ -88,7 +96,13 @@ def resolve(scenario: Scenario | str | Path, sets: Iterable[str] = (), *, file: 
     if isinstance(scenario, Scenario):
         if sets:
             raise TypeError("resolve(Scenario, sets): apply the sets when loading: load(path, sets)")
+        if strict:
+            scenario = scenario.model_copy(
+                update={"controller": scenario.controller.model_copy(update={"strict": True})}
+            )
         return _resolve(scenario, Path(file) if file is not None else None)
+    if strict:
+        sets.append("controller.strict=true")
     path = Path(scenario)
     return _resolve(load(path, sets), path)
 

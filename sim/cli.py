@@ -28,6 +28,19 @@ app = typer.Typer(
 )
 
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a key: a.b.c=value (YAML value).")]
+StrictOpt = Annotated[
+    bool,
+    typer.Option(
+        "--strict",
+        help="Refuse a gain design that leaves a slow, lightly damped mode (controller.strict=true) "
+        "instead of warning about it.",
+    ),
+]
+
+
+def _sets(set_: list[str] | None, strict: bool) -> list[str]:
+    """The --set overrides, with controller.strict=true for --strict."""
+    return [*(set_ or []), *(["controller.strict=true"] if strict else [])]
 
 
 def _fail(msg: str, code: int = 2) -> NoReturn:
@@ -73,13 +86,13 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 
 
 @app.command()
-def validate(scenario: Path, set_: SetOpt = None) -> None:
+def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
     from sim.core.limits import check_run
 
     try:
-        built = api.resolve(scenario, set_ or [])
+        built = api.resolve(scenario, _sets(set_, strict))
         check_run(built, 1, built.scenario.output.recording)  # what `losim run` will refuse
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
@@ -95,6 +108,11 @@ def validate(scenario: Path, set_: SetOpt = None) -> None:
         )
         for note in r.notes:
             typer.echo(f"    note: {note}")
+    from sim.core.loop_checks import loop_warnings
+
+    for ws in loop_warnings(built.loops, built.reports).values():
+        for w in ws:
+            typer.echo(f"  WARNING: {w}")
 
 
 @app.command()
@@ -107,12 +125,13 @@ def run(
     seeds: Annotated[
         int, typer.Option("--seeds", min=1, max=opts.MAX_SEEDS, help="Number of seeds (runs) in the batch.")
     ] = 1,
+    strict: StrictOpt = False,
 ) -> None:
     """Run SCENARIO: print its table, write DIR/metrics.json and DIR/recording.rrd."""
     from sim.output.run_report import run_and_write
 
     try:
-        code = run_and_write(scenario, set_ or [], out, seeds)
+        code = run_and_write(scenario, _sets(set_, strict), out, seeds)
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     raise typer.Exit(code)
@@ -228,12 +247,14 @@ def compare(
             "reference (instead of --denoisers).",
         ),
     ] = None,
+    strict: StrictOpt = False,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
     from sim.output.compare_report import compare_main
 
     try:
-        code = compare_main(scenario, _denoiser_specs(denoisers, file=scenario), seeds, set_ or [], out, configs)
+        specs = _denoiser_specs(denoisers, file=scenario)
+        code = compare_main(scenario, specs, seeds, _sets(set_, strict), out, configs)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)
@@ -336,12 +357,13 @@ def analyze(
     out: Annotated[
         Path | None, typer.Option("--out", help="Output folder (default out/<name>-analyze).", callback=opts.out_dir)
     ] = None,
+    strict: StrictOpt = False,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
     from sim.output.analyze_report import analyze_main
 
     try:
-        code = analyze_main(scenario, set_ or [], out)
+        code = analyze_main(scenario, _sets(set_, strict), out)
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     raise typer.Exit(code)

@@ -2,7 +2,7 @@
 
 * :func:`loop_warnings`: per axis, a warning when the designed (or given) linear loop is
   unstable, not asymptotically stable, or has a phase margin under :data:`PM_MIN_DEG` or a
-  gain margin under :data:`GM_MIN_DB`.  Printed loudly by the run and compare tables and
+  gain margin under :data:`GM_MIN_DB` (either way: :func:`_gm_low`).  Printed loudly by the run and compare tables and
   stored as ``loop_warnings`` in ``metrics.json``.
 * :func:`linear_model_stable`: whether a ``(lin ...)`` figure from the axis' linear model is
   a prediction at all (an unstable linear model predicts nothing; its figures are dropped).
@@ -57,6 +57,13 @@ def linear_model_stable(loop: Any, rep: Any) -> bool:
     return not outside and not on
 
 
+def _gm_low(gm_db: float) -> bool:
+    """A gain margin under :data:`GM_MIN_DB` either way: a negative one (a conditionally stable
+    loop, e.g. a current-driven inertia under a PI, whose phase is -180 deg at low frequency)
+    is the margin for a gain *reduction*, and is as good as its size."""
+    return math.isfinite(gm_db) and abs(gm_db) < GM_MIN_DB
+
+
 def _margins(rep: Any) -> tuple[float, float]:
     return float(rep.phase_margin_deg), float(rep.gain_margin_db)
 
@@ -67,7 +74,7 @@ def loop_warnings(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, l
     is asymptotically stable)."""
     out: dict[str, list[str]] = {}
     for axis, rep in reports.items():
-        w: list[str] = []
+        w: list[str] = list(getattr(rep, "warnings", []))
         outside, on = _unstable_poles(loops[axis], rep)
         pm, gm = _margins(rep)
         if outside:
@@ -82,8 +89,8 @@ def loop_warnings(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, l
                 "circle); no (lin ...) figure is given"
             )
         low = [f"PM {pm:.1f}° < {PM_MIN_DEG:g}°"] if math.isfinite(pm) and pm < PM_MIN_DEG else []
-        if math.isfinite(gm) and gm < GM_MIN_DB:
-            low.append(f"GM {gm:.1f} dB < {GM_MIN_DB:g} dB")
+        if _gm_low(gm):
+            low.append(f"GM {gm:.1f} dB, |GM| < {GM_MIN_DB:g} dB")
         if low and not outside:
             w.append(
                 f"{axis}: the loop is nearly unstable ({', '.join(low)}; kp={rep.kp:.4g}, ki={rep.ki:.4g}): "
@@ -122,7 +129,7 @@ def low_confidence_reasons(loop: Any, rep: Any, coulomb_equiv_viscous: float) ->
             f"({linear:.3g}); the describing-function linearisation is poor there"
         )
     pm, gm = _margins(rep)
-    if (math.isfinite(pm) and pm < PM_MIN_DEG) or (math.isfinite(gm) and gm < GM_MIN_DB):
+    if (math.isfinite(pm) and pm < PM_MIN_DEG) or _gm_low(gm):
         out.append(
             f"the loop is nearly unstable (PM {pm:.1f}°, GM {gm:.1f} dB): the figures hang on what the model leaves out"
         )

@@ -246,7 +246,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
         if design:
             try:
                 with _linear_model(file, "controller.closed_loop", axis):
-                    reports[axis] = check_design(loop, ctl.closed_loop, axis)
+                    reports[axis] = check_design(loop, ctl.closed_loop, axis, strict=ctl.strict)
             except DesignError as exc:
                 raise ScenarioError(file, "controller.closed_loop", str(exc).split(": ", 1)[1]) from None
         elif ctl.closed_loop is None:

@@ -49,7 +49,11 @@ def _loop_cell(warnings: dict[str, list[str]] | None, axis: str) -> str:
     ws = (warnings or {}).get(axis, [])
     if not ws:
         return "ok"
-    return "[bold red]UNSTABLE[/]" if any("UNSTABLE" in w for w in ws) else "[bold red]near-unstable ![/]"
+    if any("UNSTABLE" in w for w in ws):
+        return "[bold red]UNSTABLE[/]"
+    if any("nearly unstable" in w for w in ws):
+        return "[bold red]near-unstable ![/]"
+    return "[bold red]warning ![/]"
 
 
 def _pred_text(m: dict, key: str, low: bool) -> str:

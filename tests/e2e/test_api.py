@@ -57,7 +57,8 @@ def test_arrays_and_status(run, resolved) -> None:
 
 def test_metrics_objects_equal_the_metrics_json_dict(run) -> None:
     doc = run.metrics_dict()
-    assert list(doc) == ["scenario", "seed", "status", "runs", "parameters"]
+    assert list(doc) == ["scenario", "seed", "status", "loop_warnings", "runs", "parameters"]
+    assert doc["loop_warnings"] == run.loop_warnings == []
     assert doc["status"] == "ok" and doc["scenario"] == "cli_minimal"
     assert len(run.metrics) == 2
     for m, d in zip(run.metrics, doc["runs"], strict=True):
@@ -74,7 +75,7 @@ def test_metrics_objects_equal_the_metrics_json_dict(run) -> None:
         run.metrics[0].azimuth.jitter_rms_urad = 0.0
     # one seed: the per-run keys at the top level, as losim run writes them
     one = api.simulate(run.resolved, seeds=[run.seeds[0]]).metrics_dict()
-    assert list(one) == ["scenario", "seed", "status", "axes", "parameters"]
+    assert list(one) == ["scenario", "seed", "status", "loop_warnings", "axes", "predicted_confidence", "parameters"]
     assert same(one["axes"], doc["runs"][0]["axes"])
 
 
