@@ -258,8 +258,9 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
         f" the preset's ND {fit.nd_preset_dps_rthz:.4g} leaves room for the quantisation noise",
         f"B {fit.b_dph:.4g} deg/h [95 %: {tr['bias_instability'].low * _DPH:.4g},"
         f" {tr['bias_instability'].high * _DPH:.4g}],"
-        f" flicker floor 0.664 B = {allan_fit_floor(a.bias_instability):.4g} deg/s;"
-        f" Allan minimum of the record {amin:.4g} deg/s at {tmin:.4g} s",
+        f" flicker floor 0.664 B = {allan_fit_floor(a.bias_instability):.4g} deg/s (B: the fitted flicker"
+        f" coefficient, what the preset carries); bias instability as data sheets give it (Allan minimum"
+        f" / 0.664): {fit.bias_instability_allan_min_dph:.4g} deg/h, Allan minimum {amin:.4g} deg/s at {tmin:.4g} s",
         f"K {fit.k_dph_rth:.4g} deg/h/sqrt(h) [95 %: {tr['rate_random_walk'].low * _RRW:.4g},"
         f" {tr['rate_random_walk'].high * _RRW:.4g}]",
         f"Reported only (no preset field): quantisation Q {q.value:.3g} deg [<= {q.high:.3g}],"
@@ -299,6 +300,14 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
         "allan": {
             "terms": _terms_json(a),
             "allan_minimum": {"tau_s": tmin, "adev_dps": amin},
+            "bias_instability": {
+                "fitted_B_dph": fit.b_dph,
+                "fitted_B_low95_dph": tr["bias_instability"].low * _DPH,
+                "fitted_B_high95_dph": tr["bias_instability"].high * _DPH,
+                "allan_minimum_over_0664_dph": fit.bias_instability_allan_min_dph,
+                "note": "B is the fitted flicker coefficient (the preset's bias_instability_dph); data sheets "
+                "quote the Allan minimum / 0.664, which also holds the white and random-walk terms at its tau",
+            },
             "min_m": int(a.curve.m[a.fit_mask][0]),
             "iterations": a.iterations,
             "tau_s": a.curve.taus_s.tolist(),
@@ -330,6 +339,10 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
             "psd_f_hz": rt.f_hz.tolist(),
             "psd_db": rt.psd_db.tolist(),
             "psd_max_abs_db": float(np.max(np.abs(rt.psd_db))),
+            "data_adev_dps": rt.data_adev.tolist(),
+            "ratio_to_data": rt.ratio_to_data.tolist(),
+            "ratio_to_data_at_decades": {f"{t:g}": v for t, v in rt.ratio_at_decades().items()},
+            "small_tau": rt.small_tau_note(),
         }
     paths.append(out / f"{name}_fit.json")
     paths[-1].write_text(json.dumps(report, indent=1), encoding="utf-8")
@@ -392,12 +405,16 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     tr = fit.allan.terms
     print(
         f"{rec.file.name} {column}: ND {fit.nd_dps_rthz:.4g} deg/s/rtHz (ARW {fit.arw_deg_rth:.3g} deg/rth), "
-        f"B {fit.b_dph:.4g} deg/h [{tr['bias_instability'].low * _DPH:.3g}, {tr['bias_instability'].high * _DPH:.3g}], "
+        f"B (fitted) {fit.b_dph:.4g} deg/h [{tr['bias_instability'].low * _DPH:.3g}, "
+        f"{tr['bias_instability'].high * _DPH:.3g}], "
+        f"bias instability (Allan min / 0.664) {fit.bias_instability_allan_min_dph:.4g} deg/h, "
         f"K {fit.k_dph_rth:.3g} deg/h/rth, Allan min {amin:.3g} deg/s at {tmin:.3g} s, AR({fit.ar.order}); "
         f"round trip {'ok' if rt.passed else 'FAILED'} "
         f"(ADEV in band at {int(rt.inside_fit_band.sum())}/{rt.inside_fit_band.size} taus, "
         f"PSD within {np.max(np.abs(rt.psd_db)):.2f} dB)"
     )
+    dec = ", ".join(f"{t:g} s {v:.3f}" for t, v in rt.ratio_at_decades().items())
+    print(f"  preset vs data ADEV (simulated / record): {dec}; {rt.small_tau_note()}")
     if rec.timing is not None:
         tc = rec.timing
         print(

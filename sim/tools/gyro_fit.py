@@ -123,6 +123,18 @@ class GyroFit:
         return self.allan.bias_instability * _DPH
 
     @property
+    def bias_instability_allan_min_dph(self) -> float:
+        """The datasheet's bias instability, deg/h: the record's Allan minimum / 0.664.
+
+        Not :attr:`b_dph`, the fitted flicker coefficient B: the Allan minimum also holds
+        the white and random-walk terms at its tau (in the model it is at or above the
+        floor 0.664 B), and it is one reading of a noisy curve where B is fitted over many
+        taus; on the ADIS16405 imu2 x record they are 47.6 and 30.3 deg/h.  Data sheets
+        quote this one ("in-run bias stability").  Both are reported, named.
+        """
+        return self.allan.allan_minimum[1] / 0.664 * _DPH
+
+    @property
     def k_dph_rth(self) -> float:
         """Fitted rate random walk K, deg/h/sqrt(h)."""
         return self.allan.terms["rate_random_walk"].value * _RRW
@@ -149,7 +161,10 @@ class RoundTrip:
     ``inside_fit_band``: per tau, the simulated Allan deviation lies in the model's 95 %
     chi^2 interval for the FITTED record's length (the uncertainty the fit claims);
     ``inside_sim_band``: the same for the simulated data's own length (10x more EDF, a
-    stricter test); ``psd_db``: 10 log10(simulated / model) in log bands.
+    stricter test); ``psd_db``: 10 log10(simulated / model) in log bands.  ``data_adev``:
+    the record's own Allan deviation at the same taus, so that the preset is checked
+    against the data too (:attr:`ratio_to_data`, :meth:`ratio_at_decades`), not only
+    against the model fitted to it.
     """
 
     n_records: int
@@ -161,6 +176,35 @@ class RoundTrip:
     inside_sim_band: np.ndarray
     f_hz: np.ndarray
     psd_db: np.ndarray
+    data_adev: np.ndarray
+
+    @property
+    def ratio_to_data(self) -> np.ndarray:
+        """Simulated-from-the-preset ADEV / the record's ADEV, per tau."""
+        return self.adev / self.data_adev
+
+    def ratio_at_decades(self) -> dict[float, float]:
+        """:attr:`ratio_to_data` at the tau nearest each decade (0.01, 0.1, 1 ... s) within the taus."""
+        lt = np.log10(self.taus_s)
+        out = {}
+        for d in range(math.ceil(lt.min() - 0.05), math.floor(lt.max() + 0.05) + 1):
+            i = int(np.argmin(np.abs(lt - d)))
+            if abs(lt[i] - d) <= 0.15:
+                out[float(10.0**d)] = float(self.ratio_to_data[i])
+        return out
+
+    def small_tau_note(self) -> str:
+        """What the preset does at the smallest tau, against the data (a statement, not a fit)."""
+        r = float(self.ratio_to_data[0])
+        t = float(self.taus_s[0])
+        if abs(r - 1.0) <= 0.1:
+            return f"at tau = {t:.3g} s the preset's ADEV is {r:.3f} x the data's: it holds down to one sample"
+        return (
+            f"at tau = {t:.3g} s the preset's ADEV is {r:.3f} x the data's: the fit starts at min_m samples, and "
+            "below it the record's ADEV is shaped by the sensor's own filtering (its PSD is not flat up to "
+            "Nyquist), which an ieee preset's white noise does not carry; set gyro.bandwidth_hz to model it, or "
+            "read the preset as valid from the first fitted tau on"
+        )
 
     @property
     def passed(self) -> bool:
@@ -222,4 +266,5 @@ def round_trip(
         inside_sim_band=(adev >= lo_s) & (adev <= hi_s),
         f_hz=fb,
         psd_db=10 * np.log10(pb / mb),
+        data_adev=np.asarray(fit.allan.curve.adev, float),
     )

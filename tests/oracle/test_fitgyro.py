@@ -295,3 +295,53 @@ def test_adis16405_log_lands_near_the_data_sheet(axis: str) -> None:
     assert 0.007 / 1.5 <= amin <= 0.007 * 1.5
     b_ds = 0.007 * 3600 / 0.664
     assert b_ds / 2 <= fit.bias_instability * 3600 <= b_ds * 2
+
+
+# ------------------------------------------- bias instability as named, preset vs data
+
+
+def test_both_bias_instabilities_are_reported_named(fitted: tuple[Path, dict]) -> None:
+    out, report = fitted
+    bi = report["allan"]["bias_instability"]
+    amin = report["allan"]["allan_minimum"]["adev_dps"]
+    assert bi["allan_minimum_over_0664_dph"] == pytest.approx(amin / 0.664 * 3600, rel=1e-12)
+    assert bi["fitted_B_dph"] == pytest.approx(report["allan"]["terms"]["bias_instability"]["B_dph"], rel=1e-12)
+    assert bi["allan_minimum_over_0664_dph"] != bi["fitted_B_dph"]  # two figures, not one
+    header = (out / "sim_gyro_rate_dps.yaml").read_text()
+    assert "(Allan minimum / 0.664)" in header and "fitted flicker coefficient" in header
+
+
+def test_the_round_trip_is_checked_against_the_data_too(fitted: tuple[Path, dict]) -> None:
+    _, report = fitted
+    rt = report["round_trip"]
+    np.testing.assert_allclose(rt["data_adev_dps"], report["allan"]["adev_dps"], rtol=1e-12)
+    np.testing.assert_allclose(
+        rt["ratio_to_data"], np.array(rt["adev_dps"]) / np.array(rt["data_adev_dps"]), rtol=1e-12
+    )
+    dec = rt["ratio_to_data_at_decades"]
+    assert {"0.01", "0.1", "1", "10", "100"} <= set(dec)
+    # simulated from the model that made it: the data and the preset agree at every decade
+    # but the sparsest (a few Allan pairs at 100 s of 1000 s)
+    assert all(0.9 < dec[t] < 1.1 for t in ("0.01", "0.1", "1", "10")), dec
+    assert "holds down to one sample" in rt["small_tau"]
+
+
+@pytest.mark.skipif(not (DATA / "adis16405_static_imu2_100hz.csv.gz").is_file(), reason="shared log not present")
+def test_adis16405_imu2_x_bias_instability_both_ways_and_the_small_tau_gap() -> None:
+    """ADIS16405 imu2 x: fitted B 30.3 deg/h [8.7, 43.4], but Allan minimum / 0.664 = 47.6 deg/h
+    (outside that interval: the two are different figures); the preset's ADEV at 0.01 s is
+    0.397 against the data's 0.318 (the sensor's own filtering below the first fitted tau)."""
+    rec = gyro_record.read_record(DATA / "adis16405_static_imu2_100hz.csv.gz", "gyro_x_dps", FS, "dps")
+    fit = gyro_fit.fit_record(rec, FS)
+    b = fit.allan.terms["bias_instability"]
+    assert fit.b_dph == pytest.approx(30.3, abs=0.1)
+    assert fit.bias_instability_allan_min_dph == pytest.approx(47.6, abs=0.1)
+    assert not (b.low * 3600 <= fit.bias_instability_allan_min_dph <= b.high * 3600)
+    ieee, _ = fitgyro.preset_dicts(fit)
+    rt = gyro_fit.round_trip(fit, ieee, factor=1)
+    assert rt.taus_s[0] == pytest.approx(0.01)
+    assert rt.data_adev[0] == pytest.approx(0.318, abs=0.002)
+    assert rt.adev[0] == pytest.approx(0.397, abs=0.005)
+    assert rt.ratio_at_decades()[0.01] == pytest.approx(1.25, abs=0.03)
+    assert "sensor's own filtering" in rt.small_tau_note()
+    assert all(0.85 < rt.ratio_at_decades()[t] < 1.15 for t in (0.1, 1.0, 10.0))
