@@ -76,7 +76,30 @@ def result_dict(res: AnalyzeResult) -> dict:
             "relative_rate_rms_dps": ap.rel_rate_rms_dps,
             "notes": ap.notes,
         }
+        low = _low_confidence(res, axis)
+        if low:
+            doc["prediction"]["axes"][axis]["confidence"] = {"level": "low", "reasons": low}
+    doc["loop_warnings"] = _warnings(res)
     return doc
+
+
+def _warnings(res) -> list[str]:
+    """The loop warnings (``sim.core.loop_checks.loop_warnings``) of the analysed loop."""
+    from sim.core.loop_checks import loop_warnings
+
+    if not res.loops:
+        return []
+    return [w for ws in loop_warnings(res.loops, res.reports).values() for w in ws]
+
+
+def _low_confidence(res, axis: str) -> list[str]:
+    """Why the axis' predictions are of low confidence (``sim.core.loop_checks``)."""
+    from sim.core.loop_checks import low_confidence_reasons
+
+    if axis not in res.loops or axis not in res.prediction.axes:
+        return []
+    ap = res.prediction.axes[axis]
+    return low_confidence_reasons(res.loops[axis], res.reports[axis], ap.coulomb_equiv_viscous)
 
 
 def write_outputs(res: AnalyzeResult, out: Path) -> None:
@@ -202,6 +225,11 @@ def print_tables(res: AnalyzeResult, console) -> None:
     console.print(t)
     for msg in p.approximate + [n for a in AXES for n in p.axes[a].notes]:
         console.print(f"note: {msg}")
+    for a in AXES:
+        if low := _low_confidence(res, a):
+            console.print(f"[yellow]low confidence ({a}): {'; '.join(low)}[/yellow]")
+    for w in _warnings(res):
+        console.print(f"[bold red]WARNING[/]: {w}")
 
 
 def analyze_main(scenario: Path, sets: list[str], out: Path | None) -> int:

@@ -123,3 +123,28 @@ def test_the_friction_ratio_is_against_viscous_plus_back_emf() -> None:
     assert low_confidence_reasons(loop, rep, 2.9 * lin) == []
     assert len(low_confidence_reasons(loop, rep, 3.1 * lin)) == 1
     assert math.isfinite(lin) and lin > 0
+
+
+def test_a_negative_gain_margin_of_a_conditionally_stable_loop_counts_by_its_size() -> None:
+    """A current-driven inertia under a PI has -180 deg at low frequency: python-control's GM
+    is then a reduction margin (-12 dB: 12 dB of gain reduction to instability), no warning."""
+    r = api.resolve(QUICK, [*SHORT, "motor.amplifier.mode=current", "motor.amplifier.current_limit_a=2.0"])
+    assert r.reports["azimuth"].gain_margin_db < -6
+    assert loop_warnings(r.loops, r.reports) == {"azimuth": [], "elevation": []}
+
+
+def test_analyze_marks_low_confidence_and_the_loop_warnings() -> None:
+    from sim.output.analyze_report import print_tables, result_dict
+    from sim.studies.analyze import analyze
+
+    res = analyze(QUICK, [*SHORT, *gains(320.0)], simulate_checks=False)
+    doc = result_dict(res)
+    assert doc["prediction"]["axes"]["elevation"]["confidence"]["level"] == "low"
+    assert any(
+        "Coulomb friction dominates" in r for r in doc["prediction"]["axes"]["elevation"]["confidence"]["reasons"]
+    )
+    assert len(doc["loop_warnings"]) == 1 and "azimuth: the loop is nearly unstable" in doc["loop_warnings"][0]
+    con = Console(width=200, record=True)
+    print_tables(res, con)
+    text = con.export_text()
+    assert "WARNING: azimuth: the loop is nearly unstable" in text and "low confidence (elevation)" in text
