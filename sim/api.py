@@ -74,13 +74,21 @@ def load(path: str | Path, sets: Iterable[str] = ()) -> Scenario:
     return load_scenario(Path(path), list(sets))
 
 
-def resolve(scenario: Scenario | str | Path, sets: Iterable[str] = (), *, file: str | Path | None = None) -> Resolved:
+def resolve(
+    scenario: Scenario | str | Path,
+    sets: Iterable[str] = (),
+    *,
+    file: str | Path | None = None,
+    strict: bool = False,
+) -> Resolved:
     """Resolve a scenario (a :class:`Scenario` or a file path) once: presets, plants,
     designed PI gains, the loop's blocks and reports (``Resolved.reports[axis]``).
 
     A path is loaded with ``sets`` applied.  A :class:`Scenario` takes no ``sets`` (load
     it with them); pass ``file`` so that its relative paths (``gimbal.model_file``, a
-    base-rate CSV) resolve beside it and errors name it.
+    base-rate CSV) resolve beside it and errors name it.  ``strict`` (as ``--strict``,
+    ``controller.strict: true``) refuses a design that leaves a slow, lightly damped mode
+    instead of warning about it (``Resolved.reports[axis].warnings``).
     """
     from sim.core.resolve import resolve as _resolve
 
@@ -88,7 +96,13 @@ def resolve(scenario: Scenario | str | Path, sets: Iterable[str] = (), *, file: 
     if isinstance(scenario, Scenario):
         if sets:
             raise TypeError("resolve(Scenario, sets): apply the sets when loading: load(path, sets)")
+        if strict:
+            scenario = scenario.model_copy(
+                update={"controller": scenario.controller.model_copy(update={"strict": True})}
+            )
         return _resolve(scenario, Path(file) if file is not None else None)
+    if strict:
+        sets.append("controller.strict=true")
     path = Path(scenario)
     return _resolve(load(path, sets), path)
 
@@ -267,6 +281,9 @@ class RunMetrics:
     elevation: AxisMetrics
     time_s: float | None = None
     reason: str | None = None
+    #: Per axis whose predictions are of low confidence, ``{"level": "low", "reasons": [...]}``
+    #: (``sim.core.loop_checks.low_confidence_reasons``); axes of normal confidence are absent.
+    predicted_confidence: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -288,6 +305,7 @@ class RunMetrics:
             status=d["status"],
             time_s=d.get("time_s"),
             reason=d.get("reason"),
+            predicted_confidence=d.get("predicted_confidence"),
             **{a: AxisMetrics.from_dict(d["axes"][a]) for a in AXES},
         )
 
@@ -298,6 +316,8 @@ class RunMetrics:
             d["time_s"] = self.time_s
             d["reason"] = self.reason
         d["axes"] = {a: getattr(self, a).as_dict() for a in AXES}
+        if self.predicted_confidence:
+            d["predicted_confidence"] = self.predicted_confidence
         return d
 
 
@@ -401,6 +421,14 @@ class Run:
     def metrics(self) -> tuple[RunMetrics, ...]:
         return tuple(RunMetrics.from_dict(r) for r in self._runs)
 
+    @property
+    def loop_warnings(self) -> list[str]:
+        """Warnings about the linear loop (``sim.core.loop_checks.loop_warnings``): unstable,
+        or PM < 30 deg or GM < 6 dB; empty for a sound loop (``metrics.json``'s ``loop_warnings``)."""
+        from sim.core.loop_checks import loop_warnings
+
+        return [w for ws in loop_warnings(self.resolved.loops, self.resolved.reports).values() for w in ws]
+
     def metrics_list(self) -> list[dict]:
         """The per-run metrics as dictionaries (``metrics.json``'s ``runs``, with ``seed``)."""
         return self._runs
@@ -416,6 +444,7 @@ class Run:
             "seed": scn.seed,
             "status": "ok" if all(r["status"] == "ok" for r in runs) else "diverged",
         }
+        doc["loop_warnings"] = self.loop_warnings
         if one:
             doc.update({k: v for k, v in runs[0].items() if k != "seed"})
         else:
