@@ -65,6 +65,23 @@ def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = 
     return specs
 
 
+ExecutorOpt = Annotated[
+    str,
+    typer.Option("--executor", help="local (this process; a sweep: a process pool) or ray (pip install 'losim[ray]')."),
+]
+AddressOpt = Annotated[
+    str | None, typer.Option("--address", help="Ray cluster address (with --executor ray).", callback=opts.address)
+]
+
+
+def _check_executor(executor: str, address: str | None) -> None:
+    """``--executor`` is local or ray; ``--address`` only goes with ray."""
+    if executor not in ("local", "ray"):
+        _fail(f"--executor: '{executor}' is not one of local, ray")
+    if address is not None and executor != "ray":
+        _fail(f"--address: a Ray cluster address needs --executor ray (the executor is {executor})")
+
+
 def _one_line(exc: Exception, scenario: Path) -> str:
     """``FILE: KEY: MESSAGE`` of an input error (a DenoiserSpecError knows only its key)."""
     if isinstance(exc, ScenarioError):
@@ -228,12 +245,16 @@ def compare(
             "reference (instead of --denoisers).",
         ),
     ] = None,
+    executor: ExecutorOpt = "local",
+    address: AddressOpt = None,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
     from sim.output.compare_report import compare_main
 
+    _check_executor(executor, address)
     try:
-        code = compare_main(scenario, _denoiser_specs(denoisers, file=scenario), seeds, set_ or [], out, configs)
+        specs = _denoiser_specs(denoisers, file=scenario)
+        code = compare_main(scenario, specs, seeds, set_ or [], out, configs, executor, address)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)
@@ -242,10 +263,8 @@ def compare(
 @app.command()
 def sweep(
     sweep_file: Path,
-    executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
-    address: Annotated[
-        str | None, typer.Option("--address", help="Ray cluster address.", callback=opts.address)
-    ] = None,
+    executor: ExecutorOpt = "local",
+    address: AddressOpt = None,
     workers: Annotated[int, typer.Option("--workers", min=1, max=opts.MAX_WORKERS, help="Local worker processes.")] = 2,
     out: Annotated[
         Path | None, typer.Option("--out", help="Output folder (default out/<name>).", callback=opts.out_dir)
@@ -259,8 +278,7 @@ def sweep(
     from sim.output.sweep_report import best_heatmap, summary_table
     from sim.studies.sweep import load_sweep, run_sweep
 
-    if executor not in ("local", "ray"):
-        _fail(f"--executor: '{executor}' is not one of local, ray")
+    _check_executor(executor, address)
     try:
         cfg = load_sweep(sweep_file)
         dest = out if out is not None else default_out(cfg.name)

@@ -37,7 +37,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["start_ray", "stop_ray", "GRACE_S", "START_TIMEOUT_S"]
+__all__ = ["start_ray", "stop_ray", "local_env_defaults", "LOCAL_ENV", "GRACE_S", "START_TIMEOUT_S"]
 
 #: Seconds the watchdog gives Ray's processes to end after SIGTERM before SIGKILL.
 GRACE_S = 5.0
@@ -53,11 +53,23 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: The environment of a private local cluster: no token written to the home folder, no usage stats.
+LOCAL_ENV = {"RAY_AUTH_MODE": "disabled", "RAY_USAGE_STATS_ENABLED": "0"}
+
+
 def _ray_env() -> dict[str, str]:
     env = dict(os.environ)
-    env.setdefault("RAY_AUTH_MODE", "disabled")  # no token written to the home folder
-    env.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    for k, v in LOCAL_ENV.items():
+        env.setdefault(k, v)
     return env
+
+
+def local_env_defaults() -> None:
+    """Set :data:`LOCAL_ENV` in this process (where not set) before Ray is first imported:
+    Ray reads its authentication mode when it is imported, and a driver whose mode differs
+    from its cluster's cannot connect (Ray 2.61 defaults to token authentication)."""
+    for k, v in LOCAL_ENV.items():
+        os.environ.setdefault(k, v)
 
 
 def start_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
@@ -73,6 +85,8 @@ def start_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
         CPUs of the local cluster (default: all).
     """
     global _watchdog
+    if address is None:
+        local_env_defaults()  # before the first import of ray
     import ray
 
     if ray.is_initialized():
@@ -95,9 +109,7 @@ def start_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
     if line != "ready":
         stop_ray()
         raise RuntimeError(f"the local Ray cluster did not start: {line or 'no answer'}")
-    for k, v in _ray_env().items():
-        if k.startswith("RAY_"):
-            os.environ.setdefault(k, v)
+    local_env_defaults()
     ray.init(address=f"127.0.0.1:{port}", include_dashboard=False, log_to_driver=False)
     return True
 

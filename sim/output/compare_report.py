@@ -96,7 +96,7 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
         from sim.output.recording import write_recording
 
         i = cr.scenario.output.record_seed_index  # inside the batch (compare.run_configs checks)
-        traces = {den: run.result.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}
+        traces = {den: run.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}
         write_recording(out / "recording.rrd", traces)
 
 
@@ -107,6 +107,8 @@ def compare_main(
     sets: list[str],
     out: Path | None,
     configs_file: Path | None = None,
+    executor: str = "local",
+    address: str | None = None,
 ) -> int:
     """Run the comparison (of ``configs_file``'s configurations, else of ``denoisers``),
     print the tables, write the outputs atomically; 0, or 1 when a run diverged."""
@@ -135,9 +137,11 @@ def compare_main(
             prog.update(tasks[name], completed=k)
 
         if configs_file is not None:
-            cr = run_configs(path, configs, n_seeds, sets, progress=cb, configs_file=configs_file)
+            cr = run_configs(
+                path, configs, n_seeds, sets, progress=cb, configs_file=configs_file, executor=executor, address=address
+            )
         else:
-            cr = run_compare(path, denoisers, n_seeds, sets, progress=cb)
+            cr = run_compare(path, denoisers, n_seeds, sets, progress=cb, executor=executor, address=address)
     with atomic_dir(out) as tmp:
         write_outputs(cr, tmp)
     for t in compare_tables(cr):

@@ -33,7 +33,7 @@ from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
 from sim.core.scenario import Scenario, load_scenario, parse_set
 from sim.core.scenario_checks import check_record_index
-from sim.core.trace import AXES
+from sim.core.trace import AXES, RunTrace
 from sim.studies.stats import mean_ci
 
 __all__ = ["CompareResult", "run_compare", "run_configs", "load_configs", "designs_gains", "METRICS", "DESIGN_KEYS"]
@@ -106,6 +106,11 @@ class ConfigRun:
     loop: dict[str, dict] = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)
     gains: str = "pinned"
+    record_trace: RunTrace | None = None
+
+    def trace(self, i: int) -> RunTrace:
+        """The trace of seed index ``i`` (the one a batched run recorded, else from the result)."""
+        return self.record_trace if self.record_trace is not None else self.result.trace(i)
 
 
 @dataclass
@@ -159,13 +164,26 @@ def run_compare(
     sets: list[str] | None = None,
     progress=None,
     full_record: bool = True,
+    executor: str = "local",
+    address: str | None = None,
 ) -> CompareResult:
     """The ``--denoisers`` shorthand: one configuration per denoiser, the reference ``none``
     (the first when absent), every one with the gains designed for the scenario as it is
     (its own denoiser), pinned."""
     configs = denoiser_configs(denoisers)
     ref = "none" if "none" in configs else next(iter(configs))
-    return run_configs(path, configs, n_seeds, sets, progress, full_record, reference=ref, design_from=[])
+    return run_configs(
+        path,
+        configs,
+        n_seeds,
+        sets,
+        progress,
+        full_record,
+        reference=ref,
+        design_from=[],
+        executor=executor,
+        address=address,
+    )
 
 
 def run_configs(
@@ -179,6 +197,8 @@ def run_configs(
     reference: str | None = None,
     design_from: list[str] | None = None,
     configs_file: Path | None = None,
+    executor: str = "local",
+    address: str | None = None,
 ) -> CompareResult:
     """Run every configuration (``--set`` overrides on top of ``sets``) on the same
     ``n_seeds`` seeds and summarise.
@@ -189,8 +209,16 @@ def run_configs(
     key of :data:`DESIGN_KEYS`, which is designed anew.  Everything is resolved before the
     first run; an error in a configuration names ``configs_file`` (when given) and it.
     ``progress(name, k, n)`` is called while each batch runs.
+
+    ``executor``: ``local`` runs each configuration as one batch in this process; ``ray``
+    spreads the seeds over a Ray cluster (``address``, or a local one) in batches
+    (:mod:`sim.studies.compare_batches`), with the same numbers.
     """
     sets = list(sets or [])
+    if executor == "ray":
+        from sim.studies.executors import require_ray
+
+        require_ray(path, local=address is None)
     scn0 = load_scenario(path, sets)
     check_record_index(scn0, n_seeds, path)
     ref = reference if reference is not None else next(iter(configs))
@@ -219,11 +247,22 @@ def run_configs(
     # every configuration's batch is held until the summary: refuse up front what cannot fit
     check_run(base, n_seeds * len(builds), full_record)
     runs: dict[str, ConfigRun] = {}
+    if executor == "ray":
+        from sim.studies.compare_batches import simulate_batched
+        from sim.studies.executors import RayTasks
+
+        rec_i = scn0.output.record_seed_index if full_record and scn0.output.recording else None
+        with RayTasks(address, path) as ex:
+            done = simulate_batched(ex, {k: b for k, (b, _) in builds.items()}, seeds, rec_i, progress)
     for name, (built, how) in builds.items():
-        cb = (lambda k, n, _n=name: progress(_n, k, n)) if progress else None
-        res = simulate(built, seeds, full_record=full_record, progress=cb)
+        trace = None
+        if executor == "ray":
+            res, trace = done[name]
+        else:
+            cb = (lambda k, n, _n=name: progress(_n, k, n)) if progress else None
+            res = simulate(built, seeds, full_record=full_record, progress=cb)
         loop = _loop_figures(built, seeds)
-        runs[name] = ConfigRun(name, built, res, run_metrics(res), loop, list(configs[name]), how)
+        runs[name] = ConfigRun(name, built, res, run_metrics(res), loop, list(configs[name]), how, trace)
     cr = CompareResult(scn0, seeds, runs, ref, {})
     cr.summary = summarise(cr)
     return cr

@@ -28,7 +28,7 @@ run is resolved (gain design included) and its base motion checked; the resolved
 are what the workers then simulate.  A sweep refused at any of these steps exits with one
 line and leaves no output folder and no store.
 
-Executors (:mod:`sim.studies.sweep_exec`): ``local`` (a process pool of this machine; the
+Executors (:mod:`sim.studies.executors`): ``local`` (a process pool of this machine; the
 workers die with the sweep) or ``ray`` (``ray.remote`` tasks on the cluster at
 ``--address``, or a local one when none is given, shut down when the sweep ends).
 The file format, the identity and the store are described in ``docs/sweeps.md``.
@@ -55,7 +55,7 @@ from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
 from sim.core.outdir import check_out_dir, ensure_output_dir
 from sim.core.trace import AXES
-from sim.studies.sweep_exec import LocalPool, RayTasks, check_memory
+from sim.studies.executors import LocalPool, RayTasks, check_memory
 from sim.studies.sweep_identity import code_fingerprint, identity_id, point_identity, summary
 from sim.studies.sweep_store import Store, check_store, probe_lock, read_store
 
@@ -384,7 +384,7 @@ def run_sweep(
     n_workers = max(1, min(workers, len(todo)))
     if executor == "local" and todo:
         check_memory(n_workers, path)
-    ex = LocalPool(n_workers) if executor == "local" else RayTasks(address)
+    ex = LocalPool(n_workers) if executor == "local" else RayTasks(address, path)
     with ex if todo else nullcontext():
         built: dict[str, Any] = {}
         refusals: dict[int, ScenarioError] = {}

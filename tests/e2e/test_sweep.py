@@ -17,8 +17,8 @@ import pytest
 import yaml
 
 from models.base.errors import ScenarioError
+from sim.studies.executors import check_memory
 from sim.studies.sweep import plan
-from sim.studies.sweep_exec import check_memory
 from sim.studies.sweep_store import Store, check_store, decode, encode, read_store
 from tests.paths import ROOT
 
