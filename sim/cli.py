@@ -247,14 +247,22 @@ def compare(
     ] = None,
     executor: ExecutorOpt = "local",
     address: AddressOpt = None,
+    seeds_per_task: Annotated[
+        int | None,
+        typer.Option(
+            "--seeds-per-task", min=1, max=opts.MAX_SEEDS, help="With --executor ray: seeds per task (default: auto)."
+        ),
+    ] = None,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
     from sim.output.compare_report import compare_main
 
     _check_executor(executor, address)
+    if seeds_per_task is not None and executor != "ray":
+        _fail("--seeds-per-task: batches of seeds are tasks of --executor ray")
     try:
         specs = _denoiser_specs(denoisers, file=scenario)
-        code = compare_main(scenario, specs, seeds, set_ or [], out, configs, executor, address)
+        code = compare_main(scenario, specs, seeds, set_ or [], out, configs, executor, address, seeds_per_task)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)

@@ -109,6 +109,7 @@ def compare_main(
     configs_file: Path | None = None,
     executor: str = "local",
     address: str | None = None,
+    per_task: int | None = None,
 ) -> int:
     """Run the comparison (of ``configs_file``'s configurations, else of ``denoisers``),
     print the tables, write the outputs atomically; 0, or 1 when a run diverged."""
@@ -138,10 +139,20 @@ def compare_main(
 
         if configs_file is not None:
             cr = run_configs(
-                path, configs, n_seeds, sets, progress=cb, configs_file=configs_file, executor=executor, address=address
+                path,
+                configs,
+                n_seeds,
+                sets,
+                progress=cb,
+                configs_file=configs_file,
+                executor=executor,
+                address=address,
+                per_task=per_task,
             )
         else:
-            cr = run_compare(path, denoisers, n_seeds, sets, progress=cb, executor=executor, address=address)
+            cr = run_compare(
+                path, denoisers, n_seeds, sets, progress=cb, executor=executor, address=address, per_task=per_task
+            )
     with atomic_dir(out) as tmp:
         write_outputs(cr, tmp)
     for t in compare_tables(cr):

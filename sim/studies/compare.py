@@ -166,6 +166,7 @@ def run_compare(
     full_record: bool = True,
     executor: str = "local",
     address: str | None = None,
+    per_task: int | None = None,
 ) -> CompareResult:
     """The ``--denoisers`` shorthand: one configuration per denoiser, the reference ``none``
     (the first when absent), every one with the gains designed for the scenario as it is
@@ -183,6 +184,7 @@ def run_compare(
         design_from=[],
         executor=executor,
         address=address,
+        per_task=per_task,
     )
 
 
@@ -199,6 +201,7 @@ def run_configs(
     configs_file: Path | None = None,
     executor: str = "local",
     address: str | None = None,
+    per_task: int | None = None,
 ) -> CompareResult:
     """Run every configuration (``--set`` overrides on top of ``sets``) on the same
     ``n_seeds`` seeds and summarise.
@@ -212,7 +215,8 @@ def run_configs(
 
     ``executor``: ``local`` runs each configuration as one batch in this process; ``ray``
     spreads the seeds over a Ray cluster (``address``, or a local one) in batches
-    (:mod:`sim.studies.compare_batches`), with the same numbers.
+    (:mod:`sim.studies.compare_batches`; ``per_task`` seeds per task, default from the
+    cluster's CPUs), with the same numbers.
     """
     sets = list(sets or [])
     if executor == "ray":
@@ -253,7 +257,7 @@ def run_configs(
 
         rec_i = scn0.output.record_seed_index if full_record and scn0.output.recording else None
         with RayTasks(address, path) as ex:
-            done = simulate_batched(ex, {k: b for k, (b, _) in builds.items()}, seeds, rec_i, progress)
+            done = simulate_batched(ex, {k: b for k, (b, _) in builds.items()}, seeds, rec_i, progress, per_task)
     for name, (built, how) in builds.items():
         trace = None
         if executor == "ray":

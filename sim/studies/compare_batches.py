@@ -85,12 +85,14 @@ def simulate_batched(
     seeds: list[int],
     record_index: int | None,
     progress: Callable[[str, int, int], None] | None = None,
+    per_task: int | None = None,
 ) -> dict[str, tuple[SimResult, RunTrace | None]]:
     """Every configuration of ``builds`` on ``seeds`` through the executor ``ex`` (entered;
     ``imap`` and ``cpus``), in batches of :func:`seeds_per_task`; per configuration its merged
     result and the trace of seed index ``record_index`` (None: no recording).
-    ``progress(name, seeds_done, n_seeds)`` is called as batches finish."""
-    per = seeds_per_task(len(seeds), ex.cpus())
+    ``progress(name, seeds_done, n_seeds)`` is called as batches finish; ``per_task`` fixes
+    the seeds per task (default: :func:`seeds_per_task` of the executor's CPUs)."""
+    per = min(len(seeds), per_task) if per_task else seeds_per_task(len(seeds), ex.cpus())
     jobs: list[tuple[str, int, int]] = []  # configuration, first seed index, end
     args: list[tuple] = []
     for name, built in builds.items():

@@ -63,6 +63,10 @@ class LocalPool:
         )
         return self
 
+    def cpus(self) -> int:
+        """Tasks that run at once (the workers)."""
+        return self.workers
+
     def imap(self, fn: Callable, args: list[tuple]) -> Iterator[tuple[int, Any]]:
         from concurrent.futures import as_completed
 
@@ -80,6 +84,8 @@ class LocalPool:
 #: Seconds a ``--address`` may take to accept a TCP connection, and then to let Ray connect.
 CONNECT_TIMEOUT_S = 5.0
 RAY_INIT_TIMEOUT_S = 60.0
+#: The HTTP/2 client connection preface and an empty SETTINGS frame.
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
 #: The one line for a missing Ray.
 NO_RAY = "Ray is not installed; install it with: pip install 'losim[ray]'"
 
@@ -115,11 +121,21 @@ def check_address(address: str, file: Path | None) -> None:
     if hp is None:
         return
     try:
-        with socket.create_connection(hp, timeout=CONNECT_TIMEOUT_S):
-            pass
+        with socket.create_connection(hp, timeout=CONNECT_TIMEOUT_S) as sock:
+            # Ray's GCS and client servers are gRPC: HTTP/2, whose server answers the client
+            # preface with a SETTINGS frame (type 4); anything else is not a Ray cluster
+            sock.sendall(_H2_PREFACE)
+            head = b""
+            while len(head) < 9:
+                more = sock.recv(9 - len(head))
+                if not more:
+                    break
+                head += more
     except OSError as exc:
         why = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or type(exc).__name__)
         raise ScenarioError(file, "--address", f"no Ray cluster answers at {address} ({why})") from None
+    if len(head) < 9 or head[3] != 4:
+        raise ScenarioError(file, "--address", f"no Ray cluster answers at {address} (the port answers, not as Ray)")
 
 
 def _connect(address: str, file: Path | None) -> None:
