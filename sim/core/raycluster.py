@@ -26,6 +26,7 @@ Usage (sweep's Ray executor)::
 from __future__ import annotations
 
 import atexit
+import logging
 import os
 import select
 import shutil
@@ -92,7 +93,7 @@ def start_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
     if ray.is_initialized():
         return False
     if address is not None:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
         return True
     temp = tempfile.mkdtemp(prefix="losim-ray-", dir="/tmp" if os.path.isdir("/tmp") else None)  # AF_UNIX limits
     port = _free_port()
@@ -110,7 +111,8 @@ def start_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
         stop_ray()
         raise RuntimeError(f"the local Ray cluster did not start: {line or 'no answer'}")
     local_env_defaults()
-    ray.init(address=f"127.0.0.1:{port}", include_dashboard=False, log_to_driver=False)
+    # ERROR: Ray's "Connecting to ..." lines are not losim's output
+    ray.init(address=f"127.0.0.1:{port}", include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
     return True
 
 

@@ -191,3 +191,11 @@ def test_without_ray_the_line_names_the_extra(tmp_path: Path, command: str) -> N
     line = _one_line(p)
     assert line == f"losim: {target}: --executor: Ray is not installed; install it with: pip install 'losim[ray]'"
     assert not (tmp_path / "o").exists()
+
+
+def test_a_sweep_refuses_an_address_without_ray(tmp_path: Path) -> None:
+    """``losim sweep --address`` with the local executor was ignored; now one line, exit 2."""
+    sw = str(ROOT / "tests" / "data" / "sweeps" / "small.yaml")
+    p = _invoke(["sweep", sw, "--address", "127.0.0.1:6379", "--out", str(tmp_path / "o")])
+    assert "losim: --address: a Ray cluster address needs --executor ray" in _one_line(p)
+    assert not (tmp_path / "o").exists()
