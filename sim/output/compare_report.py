@@ -137,22 +137,11 @@ def compare_main(
                 tasks[name] = prog.add_task(f"{name} × {n_seeds} seeds", total=n)
             prog.update(tasks[name], completed=k)
 
+        run = {"executor": executor, "address": address, "per_task": per_task}
         if configs_file is not None:
-            cr = run_configs(
-                path,
-                configs,
-                n_seeds,
-                sets,
-                progress=cb,
-                configs_file=configs_file,
-                executor=executor,
-                address=address,
-                per_task=per_task,
-            )
+            cr = run_configs(path, configs, n_seeds, sets, progress=cb, configs_file=configs_file, **run)
         else:
-            cr = run_compare(
-                path, denoisers, n_seeds, sets, progress=cb, executor=executor, address=address, per_task=per_task
-            )
+            cr = run_compare(path, denoisers, n_seeds, sets, progress=cb, **run)
     with atomic_dir(out) as tmp:
         write_outputs(cr, tmp)
     for t in compare_tables(cr):
