@@ -131,7 +131,15 @@ def _silent_server() -> tuple[socket.socket, int]:
     srv.bind(("127.0.0.1", 0))
     srv.listen(8)
     held: list[socket.socket] = []
-    threading.Thread(target=lambda: [held.append(srv.accept()[0]) for _ in range(8)], daemon=True).start()
+
+    def hold() -> None:
+        try:
+            while True:
+                held.append(srv.accept()[0])
+        except OSError:  # the test closed the server
+            return
+
+    threading.Thread(target=hold, daemon=True).start()
     return srv, srv.getsockname()[1]
 
 
@@ -142,11 +150,14 @@ def _http_server() -> tuple[socket.socket, int]:
     srv.listen(8)
 
     def serve() -> None:
-        while True:
-            c, _ = srv.accept()
-            c.recv(1024)
-            c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
-            c.close()
+        try:
+            while True:
+                c, _ = srv.accept()
+                c.recv(1024)
+                c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                c.close()
+        except OSError:  # the test closed the server
+            return
 
     threading.Thread(target=serve, daemon=True).start()
     return srv, srv.getsockname()[1]
