@@ -1,8 +1,12 @@
-"""The ``losim`` command line: run, validate, view, bench.
+"""The ``losim`` command line: validate, run, view, bench, compare, sweep, fit-gyro, denoise,
+analyze.
 
-Every error in the user's input ends as one line ``FILE: KEY: MESSAGE`` on stderr and exit
-code 2, never a traceback, and no output folder is left behind.  A run whose loop diverges
-writes its metrics with ``status: diverged`` and exits with code 1.
+Every error in the user's input ends as one line on stderr, ``losim: FILE: KEY: MESSAGE``
+(a scenario or input file) or ``losim: COMMAND: OPTION: MESSAGE`` (the command line), and
+exit code 2, never a traceback, and no output folder is created.  A run (or sweep point)
+whose loop diverges writes its metrics with ``status: diverged`` and exits with code 1.  An
+exception no check anticipated is exit code 3, with the trace in a file
+(:mod:`sim.cli_contract`).  The contract is ``docs/errors.md``.
 """
 
 from __future__ import annotations
@@ -280,6 +284,10 @@ def sweep(
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")
+    diverged = [r for r in rows if r["status"] != "ok"]
+    if diverged:  # exit 1, as a diverged run: some point of this sweep has a seed that diverged
+        console.print(f"[red]{len(diverged)} of {len(rows)} points diverged[/red] (status diverged in the store)")
+        raise typer.Exit(1)
 
 
 @app.command("fit-gyro")

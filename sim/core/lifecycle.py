@@ -1,7 +1,7 @@
 """Process lifecycle: children that die with their parent, and the fault-injection hook.
 
 Every process losim starts (the rerun server of ``losim view``, the worker processes of a
-sweep or a comparison) asks the kernel to kill it when its parent dies
+sweep, the watchdog of a local Ray cluster) asks the kernel to kill it when its parent dies
 (``prctl(PR_SET_PDEATHSIG, SIGKILL)``, Linux), so a ``SIGKILL`` of the ``losim`` command
 leaves no process behind. On other systems these calls do nothing.
 

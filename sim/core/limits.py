@@ -2,11 +2,12 @@
 
 Two kinds:
 
-* **caps** on what one stage can do in bounded time: the run length in ticks
-  (:data:`MAX_TICKS`, so that every tick count is an exact integer), the gyro latency in
-  control ticks (:data:`MAX_LATENCY_TICKS`: the linear model carries one delay state per
-  tick of latency, and the gain design, margins and prediction cost grows with the cube of
-  its states: 0.2 s at 1 kHz took 13 s, 5 s never finished);
+* **caps** on what one stage can do in bounded time: the gyro latency in control ticks
+  (:data:`MAX_LATENCY_TICKS`, :func:`check_latency`: the linear model carries one delay
+  state per tick of latency, and the gain design, margins and prediction cost grows with the
+  cube of its states: 0.2 s at 1 kHz took 13 s, 5 s never finished).  :data:`MAX_TICKS` is
+  defined here but checked by the schema (:mod:`sim.core.scenario_checks`), before any tick
+  is counted;
 * **memory**: :func:`estimate_run_bytes` is the one place that says what a batch needs
   (the runner holds every tick of every run in memory until the metrics are computed;
   when it streams, only this function changes), and :func:`check_run` refuses a run whose
@@ -32,7 +33,7 @@ __all__ = [
     "MEMORY_FRACTION",
     "MemoryEstimate",
     "available_memory_bytes",
-    "check_scenario",
+    "check_latency",
     "estimate_run_bytes",
     "check_run",
     "check_disk",
@@ -73,13 +74,11 @@ def available_memory_bytes() -> int:
         return 2**63
 
 
-def check_scenario(scn, latency_s: float, calibration_s: float, file: Path | None) -> None:
-    """The caps that hold before anything is built beyond the schema's own checks
-    (:data:`MAX_LATENCY_TICKS`); ``latency_s`` and ``calibration_s`` from the resolved gyro
-    (a preset may set them).  :data:`MAX_TICKS` is checked by the schema
-    (:mod:`sim.core.scenario_checks`), before any tick is counted.  Raises
-    :class:`ScenarioError`."""
-    fc = float(scn.control_hz)  # (MAX_TICKS and the metrics windows: sim.core.scenario_checks)
+def check_latency(scn, latency_s: float, file: Path | None) -> None:
+    """Refuse (:class:`ScenarioError`) a gyro latency of more than :data:`MAX_LATENCY_TICKS`
+    control ticks, before the linear model is built; ``latency_s`` from the resolved gyro (a
+    preset may set it)."""
+    fc = float(scn.control_hz)
     lat = latency_s * fc
     if lat > MAX_LATENCY_TICKS + 1e-9:
         raise ScenarioError(

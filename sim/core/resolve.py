@@ -44,7 +44,7 @@ from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_signal
 from models.motor import resolve_motor
 from sim.core import kernel
-from sim.core.limits import check_scenario
+from sim.core.limits import check_latency
 from sim.core.scenario import Scenario
 
 __all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
@@ -149,7 +149,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     """
     file = Path(file) if file is not None else None
     gyro = resolve_gyro(scn.gyro, file)
-    check_scenario(scn, gyro.latency_s, gyro.startup_calibration_s, file)
+    check_latency(scn, gyro.latency_s, file)
     motors, peaks = _motor_params(scn, file)
     amp = scn.motor.amplifier
     try:

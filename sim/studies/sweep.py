@@ -53,6 +53,7 @@ from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
+from sim.core.limits import estimate_run_bytes
 from sim.core.outdir import check_out_dir, ensure_output_dir
 from sim.core.trace import AXES
 from sim.studies.sweep_exec import LocalPool, RayTasks, check_memory
@@ -396,6 +397,9 @@ def run_sweep(
                     built[todo[i].point_id] = res
         if refusals:
             raise refusals[min(refusals)]
+        if executor == "local" and built:  # every worker runs a point at once
+            need = max(estimate_run_bytes(b, cfg.seeds, False).total for b in built.values())
+            check_memory(n_workers, path, need)
         fault_point("sweep:validated")
         ensure_output_dir(out, [path])  # created and marked as losim's
         with Store(store_path) as st:

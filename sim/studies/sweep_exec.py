@@ -27,19 +27,29 @@ __all__ = ["WORKER_MB", "check_memory", "LocalPool", "RayTasks"]
 WORKER_MB = 400
 
 
-def check_memory(n_workers: int, sweep: Path | None = None) -> None:
-    """Refuse more local workers than the machine's available memory can hold."""
-    try:
-        info = dict(line.split(":", 1) for line in Path("/proc/meminfo").read_text().splitlines())
-        avail_mb = int(info["MemAvailable"].split()[0]) / 1024
-    except (OSError, KeyError, ValueError):
-        return
-    if n_workers * WORKER_MB > avail_mb:
+def check_memory(
+    n_workers: int, sweep: Path | None = None, point_bytes: int = 0, available: int | None = None
+) -> None:
+    """Refuse more local workers than the machine's memory can hold while all of them run.
+
+    ``n_workers`` x (:data:`WORKER_MB` + ``point_bytes``, the largest
+    :func:`sim.core.limits.estimate_run_bytes` of a point; 0 before the points are resolved)
+    must be at most :data:`sim.core.limits.MEMORY_FRACTION` of ``available`` (default
+    :func:`sim.core.limits.available_memory_bytes`).
+    """
+    from sim.core.limits import MEMORY_FRACTION, available_memory_bytes
+
+    have = available_memory_bytes() if available is None else int(available)
+    allowed = MEMORY_FRACTION * have
+    each = WORKER_MB * 2**20 + int(point_bytes)
+    if n_workers * each > allowed:
+        what = f"{WORKER_MB} MB each" + (f" plus {point_bytes / 2**30:.2f} GB for its point" if point_bytes else "")
         raise ScenarioError(
             sweep,
             "--workers",
-            f"{n_workers} workers need about {n_workers * WORKER_MB / 1024:.1f} GB ({WORKER_MB} MB each); "
-            f"{avail_mb / 1024:.1f} GB is available: use at most {max(1, int(avail_mb // WORKER_MB))}",
+            f"{n_workers} workers need about {n_workers * each / 2**30:.1f} GB ({what}); "
+            f"{have / 2**30:.1f} GB is available and a sweep may plan to use {MEMORY_FRACTION:.0%} of it: "
+            f"use at most {max(1, int(allowed // each))}" + (" or shorten the points" if point_bytes else ""),
         )
 
 

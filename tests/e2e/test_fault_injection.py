@@ -5,7 +5,7 @@ seed; two writers of one folder; ``losim view --web`` killed.
 Afterwards the output folder is the old complete folder or the new complete one (its file
 list exact, ``metrics.json`` parsed, its seed telling old from new), never missing nor
 partial; no process of the killed command is left (its session, scanned in ``/proc``); the
-next write leaves no hidden entry beside the folder.  The sweep's part is in test_sweep.py.
+next write leaves no hidden entry beside the folder.  The sweep's part is in test_sweep_faults.py.
 
 The independent chains run two at a time (the machine's two cores): the whole file takes
 about a minute.

@@ -207,6 +207,14 @@ def test_more_workers_than_the_memory_holds_are_refused() -> None:
     check_memory(1)
 
 
+def test_the_workers_memory_check_counts_every_worker_running_its_point() -> None:
+    """Each worker's point may fit alone (80 % of the machine) and yet not all at once."""
+    gib = 2**30
+    check_memory(1, None, point_bytes=3 * gib, available=8 * gib)  # 3.4 GB of 6.4 allowed
+    with pytest.raises(ScenarioError, match=r"2 workers need about 6\.8 GB .*use at most 1"):
+        check_memory(2, None, point_bytes=3 * gib, available=8 * gib)
+
+
 @pytest.mark.slow
 def test_a_point_refused_by_the_design_is_found_before_anything_is_written(tmp_path: Path) -> None:
     """The gain design and the base motion run in the workers before the store exists."""
@@ -288,3 +296,14 @@ def test_a_sweep_file_is_read_strictly(tmp_path: Path, text: str, where: str) ->
     line = r.stderr.strip()
     assert len(line.splitlines()) == 1 and line.startswith(f"losim: {tmp_path}/") and where in line, line
     assert not (tmp_path / "points.csv").exists()
+
+
+def test_a_sweep_with_a_diverged_point_exits_1_and_keeps_the_point(tmp_path: Path) -> None:
+    """Exit code 1 as for a diverged run (docs/errors.md); the point is stored, diverged."""
+    sw = _sweep_file(tmp_path, {"metrics.divergence_rate_dps": [1000, 1e-3]}, set=[*SETS, "command={}"])
+    out = tmp_path / "o"
+    r = _sweep_cli([str(sw), "--out", str(out), "--workers", "1"])
+    assert r.exit_code == 1, r.output
+    assert "1 of 2 points diverged" in r.stdout
+    recs = [decode(line) for line in (out / "points.jsonl").read_bytes().splitlines() if line.strip()]
+    assert sorted(rec["status"] for rec in recs) == ["diverged", "ok"]
