@@ -30,7 +30,6 @@ from controllers.predict import Prediction as ModelPrediction
 from sim.core.resolve import Resolved
 from sim.core.runner import SimResult
 from sim.core.scenario import Scenario
-from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES, RunTrace
 
 __all__ = [
@@ -164,12 +163,11 @@ def write(run: Run, out_dir: str | Path) -> Path:
             "write(): the scenario records (output.recording) but the run has no full record; "
             "simulate(..., full_record=True) or set output.recording=false"
         )
-    check_record_index(scn, len(res.seeds), res.built.file)
     doc = run.metrics_dict()
     with atomic_dir(out) as tmp:
         write_json(tmp / "metrics.json", doc)
         if scn.output.recording:
-            i = scn.output.record_seed_index  # inside the batch (check_record_index, above)
+            i = scn.output.record_seed_index  # inside the batch (checked by simulate: check_batch)
             # a diverged run is recorded up to (not including) the tick it diverged at:
             # that tick and the ones after it hold non-finite or blank (zero) rows
             n_rec = res.n_done if res.status[i] < 0 else min(res.n_done, int(res.status[i]))

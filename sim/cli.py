@@ -80,11 +80,11 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 def validate(scenario: Path, set_: SetOpt = None) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
-    from sim.core.limits import check_run
+    from sim.output.run_report import check_run_command
 
     try:
         built = api.resolve(scenario, set_ or [])
-        check_run(built, 1, built.scenario.output.recording)  # what `losim run` will refuse
+        check_run_command(built, 1)  # what `losim run` will refuse
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     typer.echo(f"{scenario}: ok ({built.scenario.name}, {built.n_ticks} ticks)")

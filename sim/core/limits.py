@@ -36,6 +36,7 @@ __all__ = [
     "check_latency",
     "estimate_run_bytes",
     "check_run",
+    "check_batch",
     "check_disk",
 ]
 
@@ -145,6 +146,18 @@ def check_run(built, n_runs: int, full_record: bool, available: int | None = Non
             + " (docs/errors.md, Limits)",
         )
     return est
+
+
+def check_batch(built, n_runs: int, full_record: bool) -> MemoryEstimate:
+    """Everything that refuses a batch of ``n_runs`` runs of ``built`` before it is simulated:
+    ``output.record_seed_index`` inside the batch
+    (:func:`sim.core.scenario_checks.check_record_index`), then the memory
+    (:func:`check_run`).  The one check of :func:`sim.core.runner.simulate`, ``losim run``
+    and ``losim validate``; return the memory estimate."""
+    from sim.core.scenario_checks import check_record_index
+
+    check_record_index(built.scenario, n_runs, built.file)
+    return check_run(built, n_runs, full_record)
 
 
 def check_disk(built, out: Path) -> int:

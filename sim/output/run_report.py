@@ -11,8 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from sim import api
-from sim.core.limits import check_disk, check_run
-from sim.core.scenario_checks import check_record_index
+from sim.core.limits import check_batch, check_disk
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
 
@@ -71,6 +70,16 @@ def metrics_table(name: str, runs: list[dict]) -> Table:
     return t
 
 
+#: ``losim run`` simulates with the full record (the recording's sensor columns).
+RUN_FULL_RECORD = True
+
+
+def check_run_command(resolved, n_seeds: int = 1) -> None:
+    """What refuses ``losim run`` of ``resolved`` with ``n_seeds`` before it simulates
+    (:func:`sim.core.limits.check_batch`); ``losim validate`` checks the same for one seed."""
+    check_batch(resolved, n_seeds, RUN_FULL_RECORD)
+
+
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
     from sim.core.outdir import default_out
@@ -81,11 +90,10 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     if out is None:
         out = default_out(resolved.scenario.name)
         api.check_out_dir(out, [path], key="")
-    check_record_index(resolved.scenario, n_seeds, path)  # before the simulation
-    check_run(resolved, n_seeds, True)  # memory first (the simulation checks it too), then the disk
+    check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it
     with RunProgress("run", resolved.scenario.control_hz) as progress:
-        run = api.simulate(resolved, n_seeds, full_record=True, progress=progress)
+        run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress)
     scn = run.scenario
     api.write(run, out)
     console = Console()

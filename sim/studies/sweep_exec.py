@@ -27,9 +27,7 @@ __all__ = ["WORKER_MB", "check_memory", "LocalPool", "RayTasks"]
 WORKER_MB = 400
 
 
-def check_memory(
-    n_workers: int, sweep: Path | None = None, point_bytes: int = 0, available: int | None = None
-) -> None:
+def check_memory(n_workers: int, sweep: Path | None = None, point_bytes: int = 0, available: int | None = None) -> None:
     """Refuse more local workers than the machine's memory can hold while all of them run.
 
     ``n_workers`` x (:data:`WORKER_MB` + ``point_bytes``, the largest
