@@ -51,6 +51,7 @@ def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = 
     """The comma-separated denoiser specs of ``option`` (``filters.spec``); a malformed list
     ends the command with one line."""
     from filters.spec import SpecError, split_denoiser_specs
+    from sim.studies.sweep_identity import denoiser_key
 
     def fail(msg: str) -> NoReturn:
         _fail(ScenarioError(file, option, msg).one_line() if file is not None else f"{option}: {msg}")
@@ -61,11 +62,16 @@ def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = 
         fail(str(exc))
     if not specs:
         fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
-    seen: set[str] = set()
+    seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
-        if spec in seen:
-            fail(f"'{spec}' is given twice")
-        seen.add(spec)
+        key = denoiser_key(spec)
+        if (first := seen.get(key)) is not None:
+            fail(
+                f"'{spec}' is given twice"
+                if first == spec
+                else f"'{spec}' is the same denoiser as '{first}' once its parameters are completed from their defaults"
+            )
+        seen[key] = spec
     return specs
 
 

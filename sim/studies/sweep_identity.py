@@ -36,7 +36,17 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from sim.core.scenario import Scenario
 
-__all__ = ["FORMAT", "code_fingerprint", "point_identity", "identity_id", "canonical_json", "file_digest", "summary"]
+__all__ = [
+    "FORMAT",
+    "code_fingerprint",
+    "point_identity",
+    "identity_id",
+    "canonical_json",
+    "complete_params",
+    "denoiser_key",
+    "file_digest",
+    "summary",
+]
 
 #: Version of the identity and of the store's records; another value never matches.
 FORMAT = "losim-sweep-point/1"
@@ -124,7 +134,7 @@ def _named_files(scn: Scenario, file: Path) -> dict[str, Path]:
     return out
 
 
-def _complete(registry: Any, name: str, params: dict) -> tuple[dict, str | None]:
+def complete_params(registry: Any, name: str, params: dict) -> tuple[dict, str | None]:
     """``params`` completed with the defaults of ``registry[name].Params``, and the plug-in's
     origin (None for a built-in); as given when the name or the parameters are not valid
     (the validation of the point reports that)."""
@@ -142,6 +152,24 @@ def _complete(registry: Any, name: str, params: dict) -> tuple[dict, str | None]
     except Exception:  # noqa: BLE001 - invalid parameters: validation reports them
         full = given
     return full, None if origin == "built-in" else origin
+
+
+def denoiser_key(spec: str) -> str:
+    """What makes two denoiser specs (``name:param=value...``, :mod:`filters.spec`) the same
+    denoiser: its name and its parameters completed from their defaults
+    (:func:`complete_params`), as canonical JSON; ``lowpass`` and ``lowpass:cutoff_hz=150``
+    have one key.  The rule a sweep's point identity applies, for ``--denoisers`` lists.
+
+    Raises
+    ------
+    filters.spec.SpecError
+        ``spec`` is malformed.
+    """
+    from filters.registry import REGISTRY
+    from filters.spec import parse_denoiser_spec
+
+    name, params = parse_denoiser_spec(spec)
+    return canonical_json([name, complete_params(REGISTRY, name, params)[0]])
 
 
 def point_identity(scn: Scenario, file: Path, n_seeds: int, code: dict, digests: dict | None = None) -> dict:
@@ -176,12 +204,12 @@ def point_identity(scn: Scenario, file: Path, n_seeds: int, code: dict, digests:
     for axis in ("azimuth", "elevation"):
         doc["motor"][axis] = resolve_motor(getattr(scn.motor, axis), f"motor.{axis}", file).model_dump(mode="json")
     plugins = {}
-    params, origin = _complete(REGISTRY, scn.denoiser.name, scn.denoiser.params)
+    params, origin = complete_params(REGISTRY, scn.denoiser.name, scn.denoiser.params)
     doc["denoiser"] = {"name": scn.denoiser.name, "params": params}
     if origin:
         plugins[f"denoiser.{scn.denoiser.name}"] = origin
     for name, p in (scn.blocks or {}).items():
-        doc["blocks"][name], origin = _complete(BLOCKS, name, p or {})
+        doc["blocks"][name], origin = complete_params(BLOCKS, name, p or {})
         if origin:
             plugins[f"blocks.{name}"] = origin
     files = {}

@@ -139,6 +139,12 @@ REFUSALS = [
         f"{M}: --denoisers: ",
         "given twice",
     ),
+    Refusal(
+        "denoisers-same-after-defaults",
+        ("compare", M, "--denoisers", "lowpass,lowpass:cutoff_hz=150", "--seeds", "2", "--out", "out"),
+        f"{M}: --denoisers: ",
+        "'lowpass:cutoff_hz=150' is the same denoiser as 'lowpass' once its parameters are completed",
+    ),
     Refusal("bench-repeats-0", ("bench", "--repeats", "0"), "bench: --repeats: ", "greater than or equal to 1"),
     Refusal("bench-batch-runs-neg", ("bench", "--batch-runs", "-5"), "bench: --batch-runs: ", "greater than or equal"),
     Refusal("bench-duration-nan", ("bench", "--duration-s", "nan"), "bench: --duration-s: ", "finite number > 0"),
