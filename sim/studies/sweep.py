@@ -36,7 +36,6 @@ The file format, the identity and the store are described in ``docs/sweeps.md``.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable
@@ -57,7 +56,7 @@ from sim.core.limits import estimate_run_bytes
 from sim.core.outdir import check_out_dir, ensure_output_dir
 from sim.core.trace import AXES
 from sim.studies.sweep_exec import LocalPool, RayTasks, check_memory
-from sim.studies.sweep_identity import code_fingerprint, identity_id, point_identity, summary
+from sim.studies.sweep_identity import canonical_json, code_fingerprint, identity_id, point_identity, summary
 from sim.studies.sweep_store import Store, check_store, probe_lock, read_store
 
 __all__ = ["SweepConfig", "Point", "load_sweep", "plan", "prepare_point", "run_point", "run_sweep", "read_store"]
@@ -95,15 +94,6 @@ class SweepConfig(StrictModel):
         return v
 
 
-def _yaml_value(v: Any) -> str:
-    """``v`` as one line of YAML that reads back as ``v`` (``1e-05`` stays a float)."""
-    return dump_value(v)
-
-
-def _canon(v: Any) -> str:
-    return json.dumps(v, sort_keys=True, default=str)
-
-
 def load_sweep(path: Path) -> SweepConfig:
     """Read and validate a sweep file (ScenarioError with the key on bad input)."""
     if not is_file(path):
@@ -126,8 +116,8 @@ def load_sweep(path: Path) -> SweepConfig:
                 raise ScenarioError(path, f"grid.{k}", f"overlaps the grid key {other} (set one or the other)")
         seen: dict[str, int] = {}
         for i, v in enumerate(cfg.grid[k]):
-            if (j := seen.setdefault(_canon(v), i)) != i:
-                raise ScenarioError(path, f"grid.{k}.{i}", f"the value {_yaml_value(v)} is given twice (also at {j})")
+            if (j := seen.setdefault(canonical_json(v), i)) != i:
+                raise ScenarioError(path, f"grid.{k}.{i}", f"the value {dump_value(v)} is given twice (also at {j})")
     if not cfg.denoisers:
         raise ScenarioError(path, "denoisers", "needs at least one denoiser (none for no denoiser)")
     specs: dict[str, int] = {}
@@ -136,7 +126,7 @@ def load_sweep(path: Path) -> SweepConfig:
             name, params = parse_denoiser_spec(spec)
         except SpecError as exc:
             raise ScenarioError(path, f"denoisers.{i}", str(exc)) from None
-        if (j := specs.setdefault(_canon([name, params]), i)) != i:
+        if (j := specs.setdefault(canonical_json([name, params]), i)) != i:
             raise ScenarioError(path, f"denoisers.{i}", f"'{spec}' is given twice (also denoisers.{j})")
     n = math.prod(len(v) for v in cfg.grid.values()) * len(cfg.denoisers)
     if n > MAX_POINTS:
@@ -198,7 +188,7 @@ def _sweep_error(exc: ScenarioError, sweep: Path, scenario: Path, cfg: SweepConf
 
 def _point_sets(cfg: SweepConfig, spec: str, overrides: tuple[str, ...]) -> tuple[str, ...]:
     name, params = parse_denoiser_spec(spec)
-    den = [f"denoiser.name={_yaml_value(name)}", "denoiser.params={}", *spec_overrides(params)]
+    den = [f"denoiser.name={dump_value(name)}", "denoiser.params={}", *spec_overrides(params)]
     return (*den, *cfg.set, *overrides, "output.recording=false")
 
 
@@ -226,7 +216,7 @@ def plan(path: Path, code: dict | None = None) -> tuple[SweepConfig, Path, list[
     pts: list[Point] = []
     seen: dict[str, Point] = {}
     for cell in itertools.product(*(range(len(cfg.grid[k])) for k in keys)):
-        ov = tuple(f"{k}={_yaml_value(cfg.grid[k][i])}" for k, i in zip(keys, cell, strict=True))
+        ov = tuple(f"{k}={dump_value(cfg.grid[k][i])}" for k, i in zip(keys, cell, strict=True))
         for j, spec in enumerate(cfg.denoisers):
             sets = _point_sets(cfg, spec, ov)
             pt = Point(len(pts), cell, ov, spec, j, sets, "", {})

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from models.base.errors import ScenarioError
 from sim.core.lifecycle import fault_point
-from sim.studies.sweep_identity import FORMAT
+from sim.studies.sweep_identity import FORMAT, canonical_json
 
 __all__ = ["Store", "encode", "decode", "read_store", "check_store", "probe_lock"]
 
@@ -43,7 +43,7 @@ def _check(body: bytes) -> bytes:
 
 def encode(point: dict) -> bytes:
     """One store line (with its newline) holding ``point``."""
-    body = json.dumps(point, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
+    body = canonical_json(point).encode()
     return _HEAD + _check(body) + b'","point":' + body + b"}\n"
 
 

@@ -165,11 +165,11 @@ def test_a_sweep_file_is_read_strictly(tmp_path: Path) -> None:
 def test_sweep_grid_values_reach_the_scenario_as_written(tmp_path: Path) -> None:
     """A boolean grid value is ``true`` in its --set item (not Python's ``True``, a string)."""
     f = tmp_path / "sweep.yaml"
-    from sim.studies.sweep import _yaml_value
+    from models.base.yamlio import dump_value
 
     for v in (True, False):  # (a sweep forces output.recording off: the --set text alone)
-        assert _yaml_value(v) == str(v).lower()
-        assert load_scenario(MINIMAL, [f"output.recording={_yaml_value(v)}"]).output.recording is v
+        assert dump_value(v) == str(v).lower()
+        assert load_scenario(MINIMAL, [f"output.recording={dump_value(v)}"]).output.recording is v
     f.write_text(f"scenario: {MINIMAL}\ngrid: {{duration_s: [3, 4.5]}}\n")
     got = {load_scenario(MINIMAL, list(p.overrides)).duration_s for p in plan(f)[2]}
     assert got == {3.0, 4.5}
