@@ -205,8 +205,7 @@ def bench(
 
 def main() -> None:
     """The console script ``losim`` (and ``python -m sim.cli``): the app with its exit-code
-    contract (``sim.cli_contract``); warnings of the libraries are not the user's business."""
-    os.environ.setdefault("PYTHONWARNINGS", "ignore")
+    contract (``sim.cli_contract``, which also keeps the libraries' warnings quiet)."""
     app(prog_name="losim")
     sys.exit(0)
 

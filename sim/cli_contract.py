@@ -26,7 +26,6 @@ import os
 import sys
 import tempfile
 import traceback
-import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -110,22 +109,11 @@ def _quiet_libraries() -> Iterator[None]:
     overflow warnings, SciPy's conditioning warnings) unless the user asked for them with
     ``-W``/``PYTHONWARNINGS``, and MuJoCo's warning text (printed, and appended to
     ``MUJOCO_LOG.TXT`` in the working folder); the commands report what matters themselves
-    (an instability ends the run diverged, ``sim.core.runner``)."""
-    import mujoco
+    (an instability ends the run diverged, ``sim.core.runner``): :mod:`sim.core.quiet`."""
+    from sim.core.quiet import quiet_mujoco, quiet_python_warnings
 
-    old = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(_drop)
-    try:
-        with warnings.catch_warnings():
-            if not sys.warnoptions:
-                warnings.simplefilter("ignore")
-            yield
-    finally:
-        mujoco.set_mju_user_warning(old)
-
-
-def _drop(_msg: str) -> None:
-    """A MuJoCo warning's text, not shown (see :func:`_quiet_libraries`)."""
+    with quiet_mujoco(), quiet_python_warnings():
+        yield
 
 
 def _die(line: str, code: int) -> None:

@@ -25,6 +25,7 @@ from models.gimbal import BASE_JOINTS
 from models.gyro_signal import gyro_error
 from sim.core import kernel
 from sim.core.limits import check_batch
+from sim.core.quiet import quiet_mujoco
 from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved
 from sim.core.scenario import Scenario
 from sim.core.trace import RunTrace
@@ -147,19 +148,11 @@ def simulate(
     denoiser
         A denoiser instance (default: the scenario's).
     """
-    old = mujoco.get_mju_user_warning()
     # MuJoCo's own warning handler prints to stdout and appends to MUJOCO_LOG.TXT in the
     # working folder (outside the output folder); its warnings end the run through the
     # batch's counters instead (_InstabilityWatch), so the text is dropped here
-    mujoco.set_mju_user_warning(_drop_warning)
-    try:
+    with quiet_mujoco():
         return _simulate(built, seeds, full_record, denoiser, nthread, progress)
-    finally:
-        mujoco.set_mju_user_warning(old)
-
-
-def _drop_warning(_msg: str) -> None:
-    """MuJoCo's warning text, not shown (see :func:`simulate`)."""
 
 
 def _simulate(
