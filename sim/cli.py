@@ -11,7 +11,6 @@ exception no check anticipated is exit code 3, with the trace in a file
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 from typing import Annotated, NoReturn
@@ -138,12 +137,10 @@ def view(
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
     from sim.output import viewer
 
-    if path.is_dir():
-        _fail(f"{path}: is a folder, not a recording (.rrd)")
-    if not path.is_file():
-        _fail(f"{path}: no such recording")
-    if not os.access(path, os.R_OK):
-        _fail(f"{path}: no permission to read the recording")
+    try:
+        viewer.check_recording(path, read=False)  # before the ports (the file is read through last)
+    except ScenarioError as exc:
+        _fail(exc.one_line())
     if web:
         if web_port == grpc_port:
             _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")

@@ -38,8 +38,14 @@ def positive_finite(value: float | None) -> float | None:
 
 
 def port(value: int) -> int:
-    if not 1 <= value <= 65535:
-        raise typer.BadParameter(f"a TCP port is 1..65535, got {value}")
+    """A TCP port option (``--web-port``, ``--grpc-port``): 1..65535
+    (:func:`sim.output.viewer.check_port`)."""
+    from sim.output.viewer import check_port
+
+    try:
+        check_port(value)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
     return value
 
 
@@ -73,13 +79,20 @@ def address(value: str | None) -> str | None:
     """``--address``: ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``."""
     if value is None or value == "auto":
         return value
+    from sim.output.viewer import check_port
+
     m = re.fullmatch(r"(?:ray://)?\[?[A-Za-z0-9_.:-]+?\]?:(\d+)", value.strip())
-    if not m or not 1 <= int(m.group(1)) <= 65535:
-        raise typer.BadParameter(f"'{value}' is not auto, HOST:PORT or ray://HOST:PORT")
+    try:
+        if not m:
+            raise ValueError
+        check_port(int(m.group(1)))
+    except ValueError:
+        raise typer.BadParameter(f"'{value}' is not auto, HOST:PORT or ray://HOST:PORT") from None
     return value
 
 
 def nonempty(value: str | None) -> str | None:
+    """An option that must not be empty or blank (``--column``)."""
     if value is not None and not value.strip():
         raise typer.BadParameter("must not be empty")
     return value

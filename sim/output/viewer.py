@@ -26,7 +26,6 @@ block its non-loopback requests in the browser if that matters.
 
 from __future__ import annotations
 
-import errno
 import importlib.util
 import os
 import signal
@@ -41,6 +40,7 @@ from sim.core.lifecycle import popen_kwargs
 
 __all__ = [
     "check_recording",
+    "check_port",
     "child_env",
     "rerun_binary",
     "start_web_server",
@@ -129,20 +129,15 @@ def web_url(web_port: int, grpc_port: int, host: str = "127.0.0.1") -> str:
     return f"http://{host}:{web_port}/?url={data}"
 
 
-def _check_recording(path: Path) -> Path:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(errno.ENOENT, "recording not found", str(path))
-    return path
-
-
-def check_recording(path: Path) -> int:
+def check_recording(path: Path, read: bool = True) -> int:
     """Refuse a file that is not a readable rerun recording, before any viewer starts.
 
     The rerun viewer serves a corrupt, truncated, empty or foreign file as an empty viewer
     that waits for data forever; so the file is read through once first
     (``rerun.chunk.RrdReader``, streamed chunk by chunk: constant memory, about 10 ms per
     MB: 0.2 s for the 20 MB of a 60 s run).  A file without rerun's ``RRF2`` header is refused at once.
+
+    ``read=False`` checks only the file and its header (no chunk is read; returns 0).
 
     Returns
     -------
@@ -152,8 +147,8 @@ def check_recording(path: Path) -> int:
     Raises
     ------
     ScenarioError
-        Naming ``path``: missing, a folder, empty, not a rerun file, unreadable (with
-        rerun's reason), or holding no recorded data.
+        Naming ``path``: missing, a folder, not readable, empty, not a rerun file, corrupt
+        (with rerun's reason), or holding no recorded data.
     """
     import warnings
 
@@ -162,17 +157,23 @@ def check_recording(path: Path) -> int:
     path = Path(path)
     if not path.exists():
         raise ScenarioError(path, "", "no such recording")
+    if path.is_dir():
+        raise ScenarioError(path, "", "is a folder, not a recording (.rrd)")
     if not path.is_file():
         raise ScenarioError(path, "", "is not a file (a recording is a .rrd file)")
     try:
         with open(path, "rb") as fh:
             head = fh.read(4)
+    except PermissionError:
+        raise ScenarioError(path, "", "no permission to read the recording") from None
     except OSError as exc:
         raise ScenarioError(path, "", f"cannot be read: {exc.strerror}") from None
     if not head:
         raise ScenarioError(path, "", "is empty, not a rerun recording")
     if head != _RRD_MAGIC:
         raise ScenarioError(path, "", f"is not a rerun recording (it does not start with {_RRD_MAGIC.decode()})")
+    if not read:
+        return 0
     from rerun.chunk import RrdReader
 
     n = 0
@@ -191,9 +192,11 @@ def check_recording(path: Path) -> int:
     return n
 
 
-def _check_port(name: str, port: int) -> None:
-    if not 0 < int(port) < 65536:
-        raise ValueError(f"{name} must be in 1..65535, got {port}")
+def check_port(port: int) -> None:
+    """Refuse (``ValueError``) a TCP port outside 1..65535: the one range check of a port
+    (``losim view``'s options, ``sweep --address``, :func:`start_web_server`)."""
+    if not 1 <= int(port) <= 65535:
+        raise ValueError(f"a TCP port is 1..65535, got {port}")
 
 
 def start_web_server(
@@ -228,13 +231,18 @@ def start_web_server(
     Raises
     ------
     FileNotFoundError
-        If ``path`` or the rerun binary does not exist.
+        If the rerun binary does not exist.
+    ScenarioError
+        If ``path`` is not a readable recording (:func:`check_recording`).
     ValueError
         If a port is out of range or both ports are equal.
     """
-    path = _check_recording(path)
-    _check_port("web_port", web_port)
-    _check_port("grpc_port", grpc_port)
+    check_recording(path, read=False)  # (view() reads it through first)
+    for name, port in (("web_port", web_port), ("grpc_port", grpc_port)):
+        try:
+            check_port(port)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
     if int(web_port) == int(grpc_port):
         raise ValueError(f"web_port and grpc_port must differ, both are {web_port}")
     cmd = [
@@ -351,13 +359,11 @@ def view(
     Raises
     ------
     FileNotFoundError
-        If ``path`` or the rerun binary does not exist.
+        If the rerun binary does not exist.
     ScenarioError
-        If ``path`` is not a readable recording (:func:`check_recording`).
+        If ``path`` is not a readable recording (:func:`check_recording`): missing included.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(errno.ENOENT, "recording not found", str(path))
     check_recording(path)
     if web:
         proc, url = start_web_server(path, web_port, grpc_port)

@@ -150,12 +150,12 @@ def test_web_url() -> None:
 
 def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
     missing = tmp_path / "nope.rrd"
-    with pytest.raises(FileNotFoundError, match="nope.rrd"):
-        view(missing)
-    with pytest.raises(FileNotFoundError, match="nope.rrd"):
-        view(missing, web=True)
-    with pytest.raises(FileNotFoundError, match="nope.rrd"):
-        start_web_server(missing, *_free_ports(2))
+    from models.base.errors import ScenarioError
+
+    for call in (lambda: view(missing), lambda: view(missing, web=True), lambda: start_web_server(missing, 1, 2)):
+        with pytest.raises(ScenarioError, match="no such recording") as err:
+            call()
+        assert err.value.file == str(missing)
 
 
 def test_same_ports_rejected(rrd: Path) -> None:
@@ -280,7 +280,7 @@ def test_unreadable_recordings_are_refused_before_any_viewer(
                 view(f, web=web)
     folder = tmp_path / "a.rrd"
     folder.mkdir()
-    with pytest.raises(ScenarioError, match="is not a file"):
+    with pytest.raises(ScenarioError, match="is a folder, not a recording"):
         view(folder, web=True)
     assert not record.exists(), "a viewer was started"
     assert check_recording(rrd) > 0  # a real one passes
