@@ -46,14 +46,14 @@ def _input_errors() -> tuple[type[Exception], ...]:
     return (ScenarioError, DenoiserSpecError)
 
 
-def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = None) -> list[str]:
-    """The comma-separated denoiser specs of ``option`` (``filters.spec``); a malformed list
-    ends the command with one line."""
+def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> list[str]:
+    """The comma-separated denoiser specs of ``option`` of ``command`` (``filters.spec``); a
+    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``."""
     from filters.spec import SpecError, split_denoiser_specs
     from sim.studies.sweep_identity import denoiser_key
 
     def fail(msg: str) -> NoReturn:
-        _fail(ScenarioError(file, option, msg).one_line() if file is not None else f"{option}: {msg}")
+        _fail(ScenarioError(command, option, msg).one_line())
 
     try:
         specs = split_denoiser_specs(text)
@@ -177,7 +177,7 @@ def bench(
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
     from sim.tools.bench import run_batch_bench, run_bench
 
-    specs = _denoiser_specs(batch_denoisers, "--batch-denoisers") if batch_runs > 0 else []
+    specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers") if batch_runs > 0 else []
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
@@ -239,7 +239,7 @@ def compare(
     from sim.output.compare_report import compare_main
 
     try:
-        code = compare_main(scenario, _denoiser_specs(denoisers, file=scenario), seeds, set_ or [], out, configs)
+        code = compare_main(scenario, _denoiser_specs(denoisers, "compare"), seeds, set_ or [], out, configs)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)
@@ -333,7 +333,7 @@ def denoise(
     from sim.tools.denoise import denoise_main
 
     try:
-        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers), out)
+        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers, "denoise"), out)
     except _input_errors() as exc:
         _fail(_one_line(exc, files[0] if files else Path("denoise")))
     raise typer.Exit(code)

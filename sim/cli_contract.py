@@ -23,6 +23,7 @@ from __future__ import annotations
 import datetime as _dt
 import errno
 import os
+import re
 import sys
 import tempfile
 import traceback
@@ -88,6 +89,10 @@ def _usage_line(exc: _exc.UsageError) -> str:
         else:
             msg = exc.message
         parts += [str(hint).strip("'\""), msg] if hint else [msg]
+    elif (m := re.fullmatch(r"No such command '(.*)'\.?", exc.message)) is not None:
+        group = ctx.command if ctx is not None else None
+        cmds = ", ".join(group.list_commands(ctx)) if hasattr(group, "list_commands") else ""
+        parts += [m.group(1), "no such command" + (f"; the commands are {cmds}" if cmds else "")]
     else:
         parts.append(exc.format_message())
     return _one_line(": ".join(p.rstrip(".") if i == len(parts) - 1 else p for i, p in enumerate(parts)))

@@ -28,6 +28,7 @@ from filters.lti_run import run_lti
 from filters.registry import REGISTRY, denoiser_class
 from filters.spec import parse_denoiser_spec
 from models.base.errors import ScenarioError
+from models.base.schema import error_message
 from models.gyro import ARNoise
 
 __all__ = [
@@ -66,10 +67,10 @@ def parse_denoisers(specs: list[str]) -> list[DenoiserSpec]:
             name, over = parse_denoiser_spec(spec)
             denoiser_class(name)  # unknown name, broken plug-in
         except ValueError as exc:  # SpecError, DenoiserSpecError
-            raise ScenarioError("--denoisers", "", str(exc)) from None
+            raise ScenarioError("denoise", "--denoisers", str(exc)) from None
         out.append(DenoiserSpec(name, over))
     if not out:
-        raise ScenarioError("--denoisers", "", "no denoiser given")
+        raise ScenarioError("denoise", "--denoisers", "no denoiser given")
     return out
 
 
@@ -109,10 +110,11 @@ def build_denoiser(spec: DenoiserSpec, fs: float, noise: ARNoise, plant: Colored
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(x) for x in err["loc"])  # empty for a check across parameters
-        msg = err["msg"].removeprefix("Value error, ")
-        raise ScenarioError("--denoisers", "", f"{spec.name}: {loc}: {msg}" if loc else f"{spec.name}: {msg}") from None
+        msg = error_message(err)
+        what = f"{spec.name}: {loc}: {msg}" if loc else f"{spec.name}: {msg}"
+        raise ScenarioError("denoise", "--denoisers", what) from None
     except ValueError as exc:
-        raise ScenarioError("--denoisers", "", f"{spec.name}: {exc}") from None
+        raise ScenarioError("denoise", "--denoisers", f"{spec.name}: {exc}") from None
 
 
 def apply_denoiser(den: Any, x_dps: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:

@@ -94,5 +94,5 @@ def test_fit_gyro_refuses_the_time_column(results) -> None:
 def test_compare_refuses_an_unclosed_bracket(results) -> None:
     proc, cwd, named = results["compare-bracket"]
     line = _one_line_exit_2(proc, cwd, [])
-    assert line.startswith(f"losim: {named}: --denoisers: "), line
+    assert line.startswith("losim: compare: --denoisers: "), line
     assert "unclosed bracket '['" in line
