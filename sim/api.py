@@ -151,7 +151,8 @@ def write(run: Run, out_dir: str | Path) -> Path:
     does.  Return ``out_dir``."""
     from dataclasses import replace
 
-    from sim.core.results import atomic_dir, write_json
+    from sim.core.atomic import atomic_dir
+    from sim.core.results import write_json
     from sim.output.recording import write_recording
 
     out = Path(out_dir)

@@ -28,7 +28,7 @@ Leftovers of killed writers (temporary folders, old folders, lock files) are rem
 next :func:`atomic_dir` of the same ``DIR``: only those whose lock can be taken, so a live
 writer's temporary folder is never touched.
 
-:func:`atomic_write_bytes` / :func:`atomic_write_text` replace one file the same way
+:func:`atomic_write_bytes` replaces one file the same way
 (a temporary file beside it, then ``os.replace``), for outputs that are updated file by
 file inside a folder that is not swapped whole (a sweep's report).
 """
@@ -56,7 +56,6 @@ __all__ = [
     "TMP_TAG",
     "atomic_dir",
     "atomic_write_bytes",
-    "atomic_write_text",
     "clean_leftovers",
     "exchange",
     "short_stem",
@@ -319,8 +318,3 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     finally:
         _release(fd, lock)
     return path
-
-
-def atomic_write_text(path: str | Path, text: str, encoding: str = "utf-8") -> Path:
-    """:func:`atomic_write_bytes` of ``text`` encoded."""
-    return atomic_write_bytes(path, text.encode(encoding))

@@ -1,4 +1,4 @@
-"""Per-run metrics as JSON-ready dictionaries (and, from :mod:`sim.core.atomic`, atomic output folders)."""
+"""Per-run metrics as JSON-ready dictionaries, and the JSON writer of the output files."""
 
 from __future__ import annotations
 
@@ -11,13 +11,11 @@ import numpy as np
 # Metrics whose predictions controllers.predict supplies (drift_rms_urad_per_s is the RMS over
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
-from sim.core.atomic import atomic_dir, atomic_write_bytes, atomic_write_text
 from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
 
-# atomic_dir and atomic_write_* live in sim.core.atomic; imported here for the writers.
-__all__ = ["run_metrics", "atomic_dir", "atomic_write_bytes", "atomic_write_text", "write_json", "predictions"]
+__all__ = ["run_metrics", "write_json", "predictions"]
 
 
 def _clean(x):

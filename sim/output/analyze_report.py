@@ -214,8 +214,8 @@ def analyze_main(scenario: Path, sets: list[str], out: Path | None) -> int:
     from rich.console import Console
 
     from filters.registry import DenoiserSpecError
+    from sim.core.atomic import atomic_dir
     from sim.core.outdir import check_out_dir, default_out
-    from sim.core.results import atomic_dir
     from sim.core.scenario import load_scenario
 
     scenario = Path(scenario)

@@ -10,7 +10,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from sim.core.results import atomic_dir, write_json
+from sim.core.atomic import atomic_dir
+from sim.core.results import write_json
 from sim.core.trace import AXES
 from sim.studies.compare import CompareResult, check_denoisers, load_configs, run_compare, run_configs
 

@@ -171,8 +171,8 @@ def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, d
     """
     from rich.console import Console
 
+    from sim.core.atomic import atomic_dir
     from sim.core.outdir import check_out_dir
-    from sim.core.results import atomic_dir
 
     out = Path(out)
     check_out_dir(out, files)  # before any work

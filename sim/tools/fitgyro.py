@@ -376,8 +376,8 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
         For bad input (see :func:`read_record`); an ``out`` that
         :func:`sim.core.outdir.check_out_dir` refuses.
     """
+    from sim.core.atomic import atomic_dir
     from sim.core.outdir import check_out_dir
-    from sim.core.results import atomic_dir
 
     out = Path(out)
     check_out_dir(out, [file])  # before any work

@@ -2,7 +2,7 @@
 
 Bad input (``losim run`` and ``losim validate``): exit code 2, ONE line on stderr naming the
 file, the dotted key (where there is one) and what is allowed, no traceback, and no output
-folder (nor the hidden temporary folder of ``sim.core.results.atomic_dir``) left behind.  A loop
+folder (nor the hidden temporary folder of ``sim.core.atomic.atomic_dir``) left behind.  A loop
 that diverges: exit code 1 and ``metrics.json`` with ``status: diverged``, its time and
 reason.  ``--set`` overrides reach the resolved parameters written to ``metrics.json``.
 
