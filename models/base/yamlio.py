@@ -258,8 +258,8 @@ def load_yaml(text: str | bytes, file: str | Path | None = None, key: str = "") 
             text = text.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ScenarioError(file, key, f"not UTF-8 text (byte {exc.start})") from None
-    if len(text) > MAX_BYTES:
-        raise _too_big(file, key, len(text))
+    if len(text) > MAX_BYTES or len(text.encode("utf-8", "surrogatepass")) > MAX_BYTES:
+        raise _too_big(file, key, len(text.encode("utf-8", "surrogatepass")))
     builder = _Builder(text, file, key)
     try:
         return builder.document()
@@ -291,7 +291,7 @@ def read_yaml(path: str | Path, key: str = "") -> Any:
 
 
 def _too_big(file: str | Path | None, key: str, size: int | None) -> ScenarioError:
-    got = f" ({size:,} characters)" if size is not None else ""
+    got = f" ({size:,} bytes)" if size is not None else ""
     return ScenarioError(file, key, f"larger than {MAX_BYTES:,} bytes{got}: losim reads YAML of at most 1 MB")
 
 

@@ -272,9 +272,10 @@ def _simulate(
     return SimResult(built, seeds, rec, gerr, cmd, status, reasons, n_done=k_done)
 
 
-#: MuJoCo's warnings that mean the simulation blew up (``mjtWarning``: bad qpos, qvel, qacc,
-#: ctrl, contiguous); MuJoCo then resets that simulation to the model's initial state and
-#: goes on, so a run that raised one is over (diverged), not "ok" from zeros.
+#: MuJoCo's warnings that mean the simulation blew up (``mjtWarning``: bad qpos, qvel, qacc
+#: and ctrl, the contiguous range mjWARN_BADQPOS..mjWARN_BADCTRL); MuJoCo then resets that
+#: simulation to the model's initial state and goes on, so a run that raised one is over
+#: (diverged), not "ok" from zeros.
 _BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL) + 1)
 
 

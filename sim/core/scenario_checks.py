@@ -98,7 +98,8 @@ def _check_ticks(scn: Scenario, gyro: GyroConfig) -> None:
         if not ticks <= MAX_TICKS:
             _refuse(
                 key,
-                f"{seconds:g} s is {ticks:.3g} ticks at control_hz {fc:g}; at most {MAX_TICKS:.4g} ticks "
+                f"{seconds:g} s is {f'{ticks:.3g}' if math.isfinite(ticks) else 'infinitely many'} ticks at "
+                f"control_hz {fc:g}; at most {MAX_TICKS:.4g} ticks "
                 f"({MAX_TICKS / fc:.4g} s) are allowed (docs/errors.md, Limits)",
             )
 

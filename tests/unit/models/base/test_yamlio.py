@@ -63,6 +63,9 @@ def test_an_oversize_file_is_refused_before_it_is_parsed(tmp_path) -> None:
     assert exc.value.file == str(f) and exc.value.key == ""
     with pytest.raises(ScenarioError, match="larger than 1,000,000 bytes"):
         load_yaml("- " * (MAX_BYTES // 2 + 1))
+    # the limit is in bytes, for text too: 400 000 characters of 3 bytes each are 1.2 MB
+    with pytest.raises(ScenarioError, match=r"larger than 1,000,000 bytes \(1,200,007 bytes\)"):
+        load_yaml("name: " + "\u20ac" * 400_000 + "\n")
 
 
 def test_many_values_without_aliases_are_refused_too() -> None:
