@@ -261,7 +261,7 @@ def sweep(
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
     from rich.console import Console
 
-    from sim.core.outdir import check_out_dir, default_out
+    from sim.core.outdir import resolve_out
     from sim.output.sweep_report import best_heatmap, summary_table
     from sim.studies.sweep import load_sweep, run_sweep
 
@@ -269,8 +269,7 @@ def sweep(
         _fail(f"--executor: '{executor}' is not one of local, ray")
     try:
         cfg = load_sweep(sweep_file)
-        dest = out if out is not None else default_out(cfg.name)
-        check_out_dir(dest, [sweep_file], key="--out" if out is not None else "")
+        dest = resolve_out(out, [sweep_file], lambda: cfg.name)
         console = Console()
         cfg, rows = run_sweep(
             sweep_file,

@@ -166,11 +166,11 @@ def check_disk(built, out: Path) -> int:
     ancestor), before the run; return the estimate, bytes."""
     import shutil
 
+    from sim.core.outdir import existing_ancestor
+
     scn = built.scenario
     need = (int(scn.n_ticks) * _RRD_PER_TICK if scn.output.recording else 0) + 2**20
-    anc = Path(out).absolute()
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
+    anc = existing_ancestor(out)
     try:
         free = shutil.disk_usage(anc).free
     except OSError:

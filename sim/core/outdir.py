@@ -34,7 +34,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from models.base.errors import ScenarioError
@@ -47,6 +47,8 @@ __all__ = [
     "check_replaceable",
     "default_out",
     "ensure_output_dir",
+    "existing_ancestor",
+    "resolve_out",
     "is_losim_output",
     "safe_component",
 ]
@@ -77,6 +79,32 @@ def safe_component(name: str, limit: int = NAME_LIMIT) -> str:
 def default_out(name: str, suffix: str = "") -> Path:
     """``out/<safe name + suffix>``: the default output folder of a command."""
     return OUT_ROOT / safe_component(f"{name}{suffix}")
+
+
+def existing_ancestor(path: str | Path) -> Path:
+    """``path`` itself if it exists, else its nearest existing ancestor (absolute): the
+    folder a new output would be created in.  ``os.path.exists`` is False for a name too
+    long for the file system too."""
+    anc = Path(path).absolute()
+    while not os.path.exists(anc) and anc != anc.parent:
+        anc = anc.parent
+    return anc
+
+
+def resolve_out(
+    out: str | Path | None, inputs: Iterable[str | Path], name: Callable[[], str], suffix: str = ""
+) -> Path:
+    """The output folder of a command, checked (:func:`check_out_dir`) before any work:
+    ``out`` (``--out``) if given, else :func:`default_out` of ``name()`` (the scenario's
+    name, only read when needed) and ``suffix``.  A refusal names ``--out``, or no key for
+    the default folder."""
+    inputs = list(inputs)
+    if out is not None:
+        check_out_dir(out, inputs)
+        return Path(out)
+    dest = default_out(name(), suffix)
+    check_out_dir(dest, inputs, key="")
+    return dest
 
 
 #: The summary file of each command's output folder as losim wrote it before the marker
@@ -139,9 +167,7 @@ def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str =
     """
     shown = out
     p = Path(os.path.realpath(out))
-    anc = p
-    while not os.path.exists(anc):  # (os.path.exists: False for a name too long, too)
-        anc = anc.parent
+    anc = existing_ancestor(p)
     try:
         name_max = os.pathconf(anc, "PC_NAME_MAX") if anc.is_dir() else 255
     except (OSError, ValueError):

@@ -215,15 +215,11 @@ def analyze_main(scenario: Path, sets: list[str], out: Path | None) -> int:
 
     from filters.registry import DenoiserSpecError
     from sim.core.atomic import atomic_dir
-    from sim.core.outdir import check_out_dir, default_out
+    from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
     scenario = Path(scenario)
-    if out is None:
-        out = default_out(load_scenario(scenario, list(sets)).name, "-analyze")
-        check_out_dir(out, [scenario], key="")
-    else:
-        check_out_dir(out, [scenario])  # before any work
+    out = resolve_out(out, [scenario], lambda: load_scenario(scenario, list(sets)).name, "-analyze")  # before any work
     try:
         res = analyze(scenario, list(sets))
     except DenoiserSpecError as exc:

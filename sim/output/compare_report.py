@@ -111,19 +111,15 @@ def compare_main(
 ) -> int:
     """Run the comparison (of ``configs_file``'s configurations, else of ``denoisers``),
     print the tables, write the outputs atomically; 0, or 1 when a run diverged."""
-    from sim.core.outdir import check_out_dir, default_out
+    from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
     inputs = [path] + ([configs_file] if configs_file is not None else [])
-    if out is not None:
-        check_out_dir(out, inputs)  # before any run
+    out = resolve_out(out, inputs, lambda: load_scenario(path, sets).name, "-compare")  # before any run
     if configs_file is not None:
         configs = load_configs(configs_file)
     else:
         check_denoisers(denoisers, path)
-    if out is None:
-        out = default_out(load_scenario(path, sets).name, "-compare")
-        check_out_dir(out, inputs, key="")
     console = Console(width=None if sys.stdout.isatty() else 170)
     with Progress(
         TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(), console=console, transient=True

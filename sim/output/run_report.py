@@ -82,14 +82,11 @@ def check_run_command(resolved, n_seeds: int = 1) -> None:
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
-    from sim.core.outdir import default_out
+    from sim.core.outdir import resolve_out
+    from sim.core.scenario import load_scenario
 
-    if out is not None:
-        api.check_out_dir(out, [path])  # before the simulation, not after it
+    out = resolve_out(out, [path], lambda: load_scenario(path, sets).name)  # before the design and run
     resolved = api.resolve(path, sets)
-    if out is None:
-        out = default_out(resolved.scenario.name)
-        api.check_out_dir(out, [path], key="")
     check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it
     with RunProgress("run", resolved.scenario.control_hz) as progress:

@@ -53,7 +53,7 @@ from models.base.schema import StrictModel, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
 from sim.core.limits import estimate_run_bytes
-from sim.core.outdir import check_out_dir, ensure_output_dir
+from sim.core.outdir import check_out_dir, ensure_output_dir, existing_ancestor
 from sim.core.trace import AXES
 from sim.studies.sweep_exec import LocalPool, RayTasks, check_memory
 from sim.studies.sweep_identity import canonical_json, code_fingerprint, identity_id, point_identity, summary
@@ -333,15 +333,12 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
 
 
 def _check_writable(sweep: Path, out: Path, store: Path) -> None:
-    """Refuse up front an output folder or a store that cannot be written."""
-    for target, what in ((out, "--out"), (store.parent, "store")):
-        p = target
-        while not p.exists() and p != p.parent:
-            p = p.parent
-        if not p.is_dir():
-            raise ScenarioError(sweep, what, f"{p} is not a folder")
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise ScenarioError(sweep, what, f"cannot write in {p}")
+    """Refuse up front a store that cannot be written (the output folder: check_out_dir)."""
+    p = existing_ancestor(store.parent)
+    if not p.is_dir():
+        raise ScenarioError(sweep, "store", f"{p} is not a folder")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise ScenarioError(sweep, "store", f"cannot write in {p}")
     if store.exists() and not os.access(store, os.R_OK | os.W_OK):
         raise ScenarioError(sweep, "store", f"cannot read and write {store}")
 
