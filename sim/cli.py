@@ -63,7 +63,10 @@ def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> lis
         fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
     seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
-        key = denoiser_key(spec)
+        try:
+            key = denoiser_key(spec)
+        except SpecError as exc:  # a parameter value that is not plain YAML data
+            fail(str(exc))
         if (first := seen.get(key)) is not None:
             fail(
                 f"'{spec}' is given twice"
