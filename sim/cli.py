@@ -1,13 +1,16 @@
-"""The ``losim`` command line: run, validate, view, bench.
+"""The ``losim`` command line: validate, run, view, bench, compare, sweep, fit-gyro, denoise,
+analyze.
 
-Every error in the user's input ends as one line ``FILE: KEY: MESSAGE`` on stderr and exit
-code 2, never a traceback, and no output folder is left behind.  A run whose loop diverges
-writes its metrics with ``status: diverged`` and exits with code 1.
+Every error in the user's input ends as one line on stderr, ``losim: FILE: KEY: MESSAGE``
+(a scenario or input file) or ``losim: COMMAND: OPTION: MESSAGE`` (the command line), and
+exit code 2, never a traceback, and no output folder is created.  A run (or sweep point)
+whose loop diverges writes its metrics with ``status: diverged`` and exits with code 1.  An
+exception no check anticipated is exit code 3, with the trace in a file
+(:mod:`sim.cli_contract`).  The contract is ``docs/errors.md``.
 """
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 from typing import Annotated, NoReturn
@@ -56,13 +59,14 @@ def _input_errors() -> tuple[type[Exception], ...]:
     return (ScenarioError, DenoiserSpecError)
 
 
-def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = None) -> list[str]:
-    """The comma-separated denoiser specs of ``option`` (``filters.spec``); a malformed list
-    ends the command with one line."""
+def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> list[str]:
+    """The comma-separated denoiser specs of ``option`` of ``command`` (``filters.spec``); a
+    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``."""
     from filters.spec import SpecError, split_denoiser_specs
+    from sim.studies.sweep_identity import denoiser_key
 
     def fail(msg: str) -> NoReturn:
-        _fail(ScenarioError(file, option, msg).one_line() if file is not None else f"{option}: {msg}")
+        _fail(ScenarioError(command, option, msg).one_line())
 
     try:
         specs = split_denoiser_specs(text)
@@ -70,11 +74,19 @@ def _denoiser_specs(text: str, option: str = "--denoisers", file: Path | None = 
         fail(str(exc))
     if not specs:
         fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
-    seen: set[str] = set()
+    seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
-        if spec in seen:
-            fail(f"'{spec}' is given twice")
-        seen.add(spec)
+        try:
+            key = denoiser_key(spec)
+        except SpecError as exc:  # a parameter value that is not plain YAML data
+            fail(str(exc))
+        if (first := seen.get(key)) is not None:
+            fail(
+                f"'{spec}' is given twice"
+                if first == spec
+                else f"'{spec}' is the same denoiser as '{first}' once its parameters are completed from their defaults"
+            )
+        seen[key] = spec
     return specs
 
 
@@ -106,11 +118,11 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
-    from sim.core.limits import check_run
+    from sim.output.run_report import check_run_command
 
     try:
         built = api.resolve(scenario, _sets(set_, strict))
-        check_run(built, 1, built.scenario.output.recording)  # what `losim run` will refuse
+        check_run_command(built, 1)  # what `losim run` will refuse
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     typer.echo(f"{scenario}: ok ({built.scenario.name}, {built.n_ticks} ticks)")
@@ -164,12 +176,10 @@ def view(
     """Open a recording in the rerun viewer (or serve the web viewer with --web)."""
     from sim.output import viewer
 
-    if path.is_dir():
-        _fail(f"{path}: is a folder, not a recording (.rrd)")
-    if not path.is_file():
-        _fail(f"{path}: no such recording")
-    if not os.access(path, os.R_OK):
-        _fail(f"{path}: no permission to read the recording")
+    try:
+        viewer.check_recording(path, read=False)  # before the ports (the file is read through last)
+    except ScenarioError as exc:
+        _fail(exc.one_line())
     if web:
         if web_port == grpc_port:
             _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
@@ -206,7 +216,7 @@ def bench(
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
     from sim.tools.bench import run_batch_bench, run_bench
 
-    specs = _denoiser_specs(batch_denoisers, "--batch-denoisers") if batch_runs > 0 else []
+    specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers") if batch_runs > 0 else []
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
@@ -231,8 +241,7 @@ def bench(
 
 def main() -> None:
     """The console script ``losim`` (and ``python -m sim.cli``): the app with its exit-code
-    contract (``sim.cli_contract``); warnings of the libraries are not the user's business."""
-    os.environ.setdefault("PYTHONWARNINGS", "ignore")
+    contract (``sim.cli_contract``, which also keeps the libraries' warnings quiet)."""
     app(prog_name="losim")
     sys.exit(0)
 
@@ -281,7 +290,7 @@ def compare(
     if seeds_per_task is not None and executor != "ray":
         _fail("--seeds-per-task: batches of seeds are tasks of --executor ray")
     try:
-        specs = _denoiser_specs(denoisers, file=scenario)
+        specs = _denoiser_specs(denoisers, "compare")
         sets = _sets(set_, strict)
         code = compare_main(scenario, specs, seeds, sets, out, configs, executor, address, seeds_per_task)
     except ScenarioError as exc:
@@ -303,15 +312,14 @@ def sweep(
     """Run (or resume) a sweep: grid of overrides x denoisers x seeds, results appended."""
     from rich.console import Console
 
-    from sim.core.outdir import check_out_dir, default_out
+    from sim.core.outdir import resolve_out
     from sim.output.sweep_report import best_heatmap, summary_table
     from sim.studies.sweep import load_sweep, run_sweep
 
     _check_executor(executor, address)
     try:
         cfg = load_sweep(sweep_file)
-        dest = out if out is not None else default_out(cfg.name)
-        check_out_dir(dest, [sweep_file], key="--out" if out is not None else "")
+        dest = resolve_out(out, [sweep_file], lambda: cfg.name)
         console = Console()
         cfg, rows = run_sweep(
             sweep_file,
@@ -327,6 +335,10 @@ def sweep(
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")
+    diverged = [r for r in rows if r["status"] != "ok"]
+    if diverged:  # exit 1, as a diverged run: some point of this sweep has a seed that diverged
+        console.print(f"[red]{len(diverged)} of {len(rows)} points diverged[/red] (status diverged in the store)")
+        raise typer.Exit(1)
 
 
 @app.command("fit-gyro")
@@ -370,7 +382,7 @@ def denoise(
     from sim.tools.denoise import denoise_main
 
     try:
-        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers), out)
+        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers, "denoise"), out)
     except _input_errors() as exc:
         _fail(_one_line(exc, files[0] if files else Path("denoise")))
     raise typer.Exit(code)

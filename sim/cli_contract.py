@@ -23,10 +23,10 @@ from __future__ import annotations
 import datetime as _dt
 import errno
 import os
+import re
 import sys
 import tempfile
 import traceback
-import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -89,6 +89,10 @@ def _usage_line(exc: _exc.UsageError) -> str:
         else:
             msg = exc.message
         parts += [str(hint).strip("'\""), msg] if hint else [msg]
+    elif (m := re.fullmatch(r"No such command '(.*)'\.?", exc.message)) is not None:
+        group = ctx.command if ctx is not None else None
+        cmds = ", ".join(group.list_commands(ctx)) if hasattr(group, "list_commands") else ""
+        parts += [m.group(1), "no such command" + (f"; the commands are {cmds}" if cmds else "")]
     else:
         parts.append(exc.format_message())
     return _one_line(": ".join(p.rstrip(".") if i == len(parts) - 1 else p for i, p in enumerate(parts)))
@@ -110,22 +114,11 @@ def _quiet_libraries() -> Iterator[None]:
     overflow warnings, SciPy's conditioning warnings) unless the user asked for them with
     ``-W``/``PYTHONWARNINGS``, and MuJoCo's warning text (printed, and appended to
     ``MUJOCO_LOG.TXT`` in the working folder); the commands report what matters themselves
-    (an instability ends the run diverged, ``sim.core.runner``)."""
-    import mujoco
+    (an instability ends the run diverged, ``sim.core.runner``): :mod:`sim.core.quiet`."""
+    from sim.core.quiet import quiet_mujoco, quiet_python_warnings
 
-    old = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(_drop)
-    try:
-        with warnings.catch_warnings():
-            if not sys.warnoptions:
-                warnings.simplefilter("ignore")
-            yield
-    finally:
-        mujoco.set_mju_user_warning(old)
-
-
-def _drop(_msg: str) -> None:
-    """A MuJoCo warning's text, not shown (see :func:`_quiet_libraries`)."""
+    with quiet_mujoco(), quiet_python_warnings():
+        yield
 
 
 def _die(line: str, code: int) -> None:

@@ -24,7 +24,8 @@ from models.base_motion import base_motion
 from models.gimbal import BASE_JOINTS
 from models.gyro_signal import gyro_error
 from sim.core import kernel
-from sim.core.limits import check_run
+from sim.core.limits import check_batch
+from sim.core.quiet import quiet_mujoco
 from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved
 from sim.core.scenario import Scenario
 from sim.core.trace import RunTrace
@@ -147,19 +148,11 @@ def simulate(
     denoiser
         A denoiser instance (default: the scenario's).
     """
-    old = mujoco.get_mju_user_warning()
     # MuJoCo's own warning handler prints to stdout and appends to MUJOCO_LOG.TXT in the
     # working folder (outside the output folder); its warnings end the run through the
     # batch's counters instead (_InstabilityWatch), so the text is dropped here
-    mujoco.set_mju_user_warning(_drop_warning)
-    try:
+    with quiet_mujoco():
         return _simulate(built, seeds, full_record, denoiser, nthread, progress)
-    finally:
-        mujoco.set_mju_user_warning(old)
-
-
-def _drop_warning(_msg: str) -> None:
-    """MuJoCo's warning text, not shown (see :func:`simulate`)."""
 
 
 def _simulate(
@@ -177,7 +170,7 @@ def _simulate(
     if denoiser is not None:
         built = built.with_denoiser(denoiser)
     lay = built.layout
-    check_run(built, n, full_record)  # refused up front, with the estimate, if it cannot fit
+    check_batch(built, n, full_record)  # refused up front (the memory with its estimate)
     gerr = np.ascontiguousarray(gyro_error(built.gyro, seeds, n_ticks, scn.physics_hz, scn.control_hz))
     scen_dir = built.file.parent if built.file is not None else Path.cwd()
     bm = base_motion(scn.disturbance, seeds, n_ticks, scn.control_hz, scen_dir, built.file)
@@ -279,9 +272,10 @@ def _simulate(
     return SimResult(built, seeds, rec, gerr, cmd, status, reasons, n_done=k_done)
 
 
-#: MuJoCo's warnings that mean the simulation blew up (``mjtWarning``: bad qpos, qvel, qacc,
-#: ctrl, contiguous); MuJoCo then resets that simulation to the model's initial state and
-#: goes on, so a run that raised one is over (diverged), not "ok" from zeros.
+#: MuJoCo's warnings that mean the simulation blew up (``mjtWarning``: bad qpos, qvel, qacc
+#: and ctrl, the contiguous range mjWARN_BADQPOS..mjWARN_BADCTRL); MuJoCo then resets that
+#: simulation to the model's initial state and goes on, so a run that raised one is over
+#: (diverged), not "ok" from zeros.
 _BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL) + 1)
 
 

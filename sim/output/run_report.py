@@ -10,9 +10,8 @@ from pathlib import Path
 from rich.console import Console
 
 from sim import api
-from sim.core.limits import check_disk, check_run
+from sim.core.limits import check_batch, check_disk
 from sim.core.loop_checks import loop_warnings
-from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
 from sim.output.run_tables import footnotes, metrics_table, run_table
@@ -26,21 +25,27 @@ def run_scenario(path: Path, sets: list[str], n_seeds: int = 1, full_record: boo
     return run.resolved, run.result, run.metrics_list()
 
 
+#: ``losim run`` simulates with the full record (the recording's sensor columns).
+RUN_FULL_RECORD = True
+
+
+def check_run_command(resolved, n_seeds: int = 1) -> None:
+    """What refuses ``losim run`` of ``resolved`` with ``n_seeds`` before it simulates
+    (:func:`sim.core.limits.check_batch`); ``losim validate`` checks the same for one seed."""
+    check_batch(resolved, n_seeds, RUN_FULL_RECORD)
+
+
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
-    from sim.core.outdir import default_out
+    from sim.core.outdir import resolve_out
+    from sim.core.scenario import load_scenario
 
-    if out is not None:
-        api.check_out_dir(out, [path])  # before the simulation, not after it
+    out = resolve_out(out, [path], lambda: load_scenario(path, sets).name)  # before the design and run
     resolved = api.resolve(path, sets)
-    if out is None:
-        out = default_out(resolved.scenario.name)
-        api.check_out_dir(out, [path], key="")
-    check_record_index(resolved.scenario, n_seeds, path)  # before the simulation
-    check_run(resolved, n_seeds, True)  # memory first (the simulation checks it too), then the disk
+    check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it
     with RunProgress("run", resolved.scenario.control_hz) as progress:
-        run = api.simulate(resolved, n_seeds, full_record=True, progress=progress)
+        run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress)
     scn = run.scenario
     api.write(run, out)
     console = Console()

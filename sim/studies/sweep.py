@@ -36,7 +36,6 @@ The file format, the identity and the store are described in ``docs/sweeps.md``.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable
@@ -50,13 +49,14 @@ from pydantic import Field, ValidationError, field_validator
 
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
-from models.base.schema import StrictModel
+from models.base.schema import StrictModel, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
-from sim.core.outdir import check_out_dir, ensure_output_dir
+from sim.core.limits import estimate_run_bytes
+from sim.core.outdir import check_out_dir, ensure_output_dir, existing_ancestor
 from sim.core.trace import AXES
 from sim.studies.executors import LocalPool, RayTasks, check_memory
-from sim.studies.sweep_identity import code_fingerprint, identity_id, point_identity, summary
+from sim.studies.sweep_identity import canonical_json, code_fingerprint, identity_id, point_identity, summary
 from sim.studies.sweep_store import Store, check_store, probe_lock, read_store
 
 __all__ = ["SweepConfig", "Point", "load_sweep", "plan", "prepare_point", "run_point", "run_sweep", "read_store"]
@@ -94,15 +94,6 @@ class SweepConfig(StrictModel):
         return v
 
 
-def _yaml_value(v: Any) -> str:
-    """``v`` as one line of YAML that reads back as ``v`` (``1e-05`` stays a float)."""
-    return dump_value(v)
-
-
-def _canon(v: Any) -> str:
-    return json.dumps(v, sort_keys=True, default=str)
-
-
 def load_sweep(path: Path) -> SweepConfig:
     """Read and validate a sweep file (ScenarioError with the key on bad input)."""
     if not is_file(path):
@@ -112,10 +103,10 @@ def load_sweep(path: Path) -> SweepConfig:
         cfg = SweepConfig.model_validate(data)
     except ValidationError as exc:
         e = exc.errors(include_url=False)[0]
-        msg = e["msg"]
+        msg = error_message(e)
         if e["type"] == "string_pattern_mismatch":
-            msg = "must be 1-100 letters, digits, '.', '_' or '-' (not starting with '.' or '-')"
-        raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), msg.removeprefix("Value error, ")) from None
+            msg = "must be 1-100 letters, digits, '.', '_' or '-' (not starting with '.' or '-')" + input_text(e)
+        raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), msg) from None
     if not cfg.grid or any(not v for v in cfg.grid.values()):
         raise ScenarioError(path, "grid", "needs at least one key with a non-empty list of values")
     keys = list(cfg.grid)
@@ -125,8 +116,8 @@ def load_sweep(path: Path) -> SweepConfig:
                 raise ScenarioError(path, f"grid.{k}", f"overlaps the grid key {other} (set one or the other)")
         seen: dict[str, int] = {}
         for i, v in enumerate(cfg.grid[k]):
-            if (j := seen.setdefault(_canon(v), i)) != i:
-                raise ScenarioError(path, f"grid.{k}.{i}", f"the value {_yaml_value(v)} is given twice (also at {j})")
+            if (j := seen.setdefault(canonical_json(v), i)) != i:
+                raise ScenarioError(path, f"grid.{k}.{i}", f"the value {dump_value(v)} is given twice (also at {j})")
     if not cfg.denoisers:
         raise ScenarioError(path, "denoisers", "needs at least one denoiser (none for no denoiser)")
     specs: dict[str, int] = {}
@@ -135,7 +126,7 @@ def load_sweep(path: Path) -> SweepConfig:
             name, params = parse_denoiser_spec(spec)
         except SpecError as exc:
             raise ScenarioError(path, f"denoisers.{i}", str(exc)) from None
-        if (j := specs.setdefault(_canon([name, params]), i)) != i:
+        if (j := specs.setdefault(canonical_json([name, params]), i)) != i:
             raise ScenarioError(path, f"denoisers.{i}", f"'{spec}' is given twice (also denoisers.{j})")
     n = math.prod(len(v) for v in cfg.grid.values()) * len(cfg.denoisers)
     if n > MAX_POINTS:
@@ -197,7 +188,7 @@ def _sweep_error(exc: ScenarioError, sweep: Path, scenario: Path, cfg: SweepConf
 
 def _point_sets(cfg: SweepConfig, spec: str, overrides: tuple[str, ...]) -> tuple[str, ...]:
     name, params = parse_denoiser_spec(spec)
-    den = [f"denoiser.name={_yaml_value(name)}", "denoiser.params={}", *spec_overrides(params)]
+    den = [f"denoiser.name={dump_value(name)}", "denoiser.params={}", *spec_overrides(params)]
     return (*den, *cfg.set, *overrides, "output.recording=false")
 
 
@@ -225,7 +216,7 @@ def plan(path: Path, code: dict | None = None) -> tuple[SweepConfig, Path, list[
     pts: list[Point] = []
     seen: dict[str, Point] = {}
     for cell in itertools.product(*(range(len(cfg.grid[k])) for k in keys)):
-        ov = tuple(f"{k}={_yaml_value(cfg.grid[k][i])}" for k, i in zip(keys, cell, strict=True))
+        ov = tuple(f"{k}={dump_value(cfg.grid[k][i])}" for k, i in zip(keys, cell, strict=True))
         for j, spec in enumerate(cfg.denoisers):
             sets = _point_sets(cfg, spec, ov)
             pt = Point(len(pts), cell, ov, spec, j, sets, "", {})
@@ -342,15 +333,12 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
 
 
 def _check_writable(sweep: Path, out: Path, store: Path) -> None:
-    """Refuse up front an output folder or a store that cannot be written."""
-    for target, what in ((out, "--out"), (store.parent, "store")):
-        p = target
-        while not p.exists() and p != p.parent:
-            p = p.parent
-        if not p.is_dir():
-            raise ScenarioError(sweep, what, f"{p} is not a folder")
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise ScenarioError(sweep, what, f"cannot write in {p}")
+    """Refuse up front a store that cannot be written (the output folder: check_out_dir)."""
+    p = existing_ancestor(store.parent)
+    if not p.is_dir():
+        raise ScenarioError(sweep, "store", f"{p} is not a folder")
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise ScenarioError(sweep, "store", f"cannot write in {p}")
     if store.exists() and not os.access(store, os.R_OK | os.W_OK):
         raise ScenarioError(sweep, "store", f"cannot read and write {store}")
 
@@ -396,6 +384,9 @@ def run_sweep(
                     built[todo[i].point_id] = res
         if refusals:
             raise refusals[min(refusals)]
+        if executor == "local" and built:  # every worker runs a point at once
+            need = max(estimate_run_bytes(b, cfg.seeds, False).total for b in built.values())
+            check_memory(n_workers, path, need)
         fault_point("sweep:validated")
         ensure_output_dir(out, [path])  # created and marked as losim's
         with Store(store_path) as st:
