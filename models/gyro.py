@@ -161,7 +161,13 @@ class GyroConfig(StrictModel):
             "is generated at the physics rate). None = no filter."
         ),
     )
-    bandwidth_damping: Pos = Field(0.7071, description="Damping ratio of the low-pass (0.7071 = Butterworth).")
+    bandwidth_damping: float = Field(
+        0.7071,
+        ge=0.01,
+        le=100.0,
+        description="Damping ratio of the low-pass (0.7071 = Butterworth), 0.01 to 100: the noise's "
+        "warm-up before t = 0 grows as 1/damping (and as damping above 1).",
+    )
     scale_factor_error_ppm: tuple[float, float] = Field(
         (0.0, 0.0),
         description="Scale factor error of (azimuth, elevation), ppm: gain 1 + ppm*1e-6; |ppm| < 1e6.",

@@ -16,11 +16,29 @@ import functools
 import types
 from typing import Annotated, Any, Union, get_args, get_origin
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from models.base.errors import excerpt
 
-__all__ = ["StrictModel", "NonNeg", "Pos", "Frac", "error_message", "base_message", "input_text"]
+__all__ = [
+    "StrictModel",
+    "NonNeg",
+    "Pos",
+    "Frac",
+    "MAX_MAGNITUDE",
+    "MIN_MAGNITUDE",
+    "error_message",
+    "base_message",
+    "input_text",
+]
+
+#: Every number of a scenario is 0 or of magnitude in [MIN_MAGNITUDE, MAX_MAGNITUDE]: no
+#: physical quantity of a gimbal loop in the units of its key (SI, deg, ppm, Hz, ...) comes
+#: near either (the shipped scenarios and presets span 1e-5 ... 5e3), and within them the
+#: arithmetic of the models (squares, products of three, rates times durations, exp of
+#: ratios) stays finite in double precision.
+MAX_MAGNITUDE = 1e12
+MIN_MAGNITUDE = 1e-12
 
 #: Why a string is not read as a number or a boolean (models/base/yamlio.py).
 _NOT_A_STRING = {
@@ -108,6 +126,38 @@ class StrictModel(BaseModel):
         if not fields or not any(k in data for k in fields):
             return data
         return {k: _tuples(v, fields[k]) if k in fields else v for k, v in data.items()}
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _sane_magnitudes(cls, value: Any) -> Any:
+        """Refuse a float (also inside a tuple, list or dict) that is neither 0 nor of
+        magnitude within [:data:`MIN_MAGNITUDE`, :data:`MAX_MAGNITUDE`]."""
+        bad = _insane(value)
+        if bad is not None:
+            raise ValueError(
+                f"{bad:g} is outside the sane range: a number is 0 or of magnitude "
+                f"{MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g} (docs/scenario-reference.md)"
+            )
+        return value
+
+
+def _insane(value: Any) -> float | None:
+    """The first float of ``value`` (recursively through tuples, lists and dict values; not
+    into nested models, which check their own) out of the sane range, else None."""
+    if isinstance(value, float):
+        a = abs(value)
+        return value if a != 0.0 and not MIN_MAGNITUDE <= a <= MAX_MAGNITUDE else None
+    if isinstance(value, (tuple, list)):
+        items = value
+    elif isinstance(value, dict):
+        items = value.values()
+    else:
+        return None
+    for v in items:
+        bad = _insane(v)
+        if bad is not None:
+            return bad
+    return None
 
 
 @functools.cache

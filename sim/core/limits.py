@@ -34,6 +34,7 @@ __all__ = [
     "available_memory_bytes",
     "check_scenario",
     "estimate_run_bytes",
+    "warmup_samples",
     "check_run",
     "check_disk",
 ]
@@ -122,10 +123,22 @@ def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
     noise = n * n_sub * _PER_NOISE_SAMPLE  # the run's ticks at the physics rate
     cal = math.ceil(built.gyro.startup_calibration_s * fc) * n_sub * _PER_NOISE_SAMPLE
     lat = math.ceil(built.gyro.latency_s * fc) * n_sub * _PER_NOISE_SAMPLE
+    warm = warmup_samples(built.gyro, float(scn.physics_hz)) * _PER_NOISE_SAMPLE
     parts = {"duration_s": run_part, "physics_hz": noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
     if parts["physics_hz"] < parts["duration_s"]:  # the run's length drives both: name it
         parts = {"duration_s": run_part + noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
+    parts["gyro.bandwidth_hz"] = warm
     return MemoryEstimate(_FIXED + sum(parts.values()), parts, n, n_runs)
+
+
+def warmup_samples(gyro, physics_hz: float) -> int:
+    """Physics samples of the gyro low-pass's warm-up before t = 0 (40 time constants of its
+    slowest pole, as :func:`models.gyro_signal.gyro_error` synthesises them); 0 without one."""
+    if gyro.bandwidth_hz is None:
+        return 0
+    wn, z = 2.0 * math.pi * gyro.bandwidth_hz, gyro.bandwidth_damping
+    decay = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
+    return math.ceil(40.0 / decay * physics_hz)
 
 
 def check_run(built, n_runs: int, full_record: bool, available: int | None = None) -> MemoryEstimate:

@@ -123,12 +123,32 @@ REFUSED = [
         "gimbal.structural_mode.frequency_hz",
         r"not below physics_hz / pi \(636\.62 Hz\)",
     ),
+    # the sane range of every number (models.base.schema): beyond it, the key and the range
+    (
+        "imbalance-beyond-the-sane-range",
+        ["gimbal.imbalance_m.0=1.000001e12"],
+        "gimbal.imbalance_m",
+        r"outside the sane",
+    ),
+    ("control-rate-subnormal", ["control_hz=5e-324"], "control_hz", r"0 or of magnitude 1e-12 to 1e\+12"),
+    (
+        "phase-below-the-sane-range",
+        ["command.sines=[{axis: azimuth, amplitude_dps: 1, frequency_hz: 5, phase_deg: -1e-13}]"],
+        "command.sines.0.phase_deg",
+        r"outside the sane",
+    ),
+    (
+        "damping-below-its-range",
+        ["gyro.bandwidth_hz=100", "gyro.bandwidth_damping=0.009"],
+        "gyro.bandwidth_damping",
+        r"0\.01",
+    ),
     # the rate command
     (
-        "command-step-1e300",
-        [f"command.steps=[{_step('azimuth', 1, 1e300)}]"],
+        "command-step-1e12",
+        [f"command.steps=[{_step('azimuth', 1, 1e12)}]"],
         "command.steps.0.amplitude_dps",
-        r"reaches 1e\+300 deg/s.*gyro\.range_dps \(300 deg/s\)",
+        r"reaches 1e\+12 deg/s.*gyro\.range_dps \(300 deg/s\)",
     ),
     (
         "command-steps-add-up",
@@ -149,10 +169,10 @@ REFUSED = [
         r"beyond metrics\.divergence_rate_dps \(5000 deg/s\): a payload that follows it is declared diverged",
     ),
     (
-        "command-sine-1e300",
-        [f"command.sines=[{_sine('azimuth', 1e300, 5)}]"],
+        "command-sine-1e12",
+        [f"command.sines=[{_sine('azimuth', 1e12, 5)}]"],
         "command.sines.0.amplitude_dps",
-        r"reaches 1e\+300",
+        r"reaches 1e\+12",
     ),
     (
         "command-step-after-the-run",
@@ -167,14 +187,14 @@ REFUSED = [
         r"never act",
     ),
     (
-        "base-sine-1e300",
-        ["disturbance.base_rate.sines.0.amplitude_dps=1e300"],
+        "base-sine-1e12",
+        ["disturbance.base_rate.sines.0.amplitude_dps=1e12"],
         "disturbance.base_rate.sines.0.amplitude_dps",
-        r"base rate about yaw reaches 1e\+300",
+        r"base rate about yaw reaches 1e\+12",
     ),
     (
-        "base-psd-1e300",
-        ["disturbance.base_rate.random=[{axis: roll, psd: [[1, 1.0e300], [10, 1.0e300]]}]"],
+        "base-psd-1e12",
+        ["disturbance.base_rate.random=[{axis: roll, psd: [[1, 1.0e12], [10, 1.0e12]]}]"],
         "disturbance.base_rate.random.0.psd",
         r"3 sigma of the random part",
     ),
