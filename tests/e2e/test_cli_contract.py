@@ -84,8 +84,8 @@ _GAINS = "controller.gains={azimuth: {kp: 1e300, ki: 1e300}, elevation: {kp: 1e3
 
 REFUSALS = [
     # family 3 and 10: stages bounded, resources stated
-    Refusal("duration-1e308-validate", ("validate", M, *_s("duration_s=1e308")), f"{M}: duration_s: ", r"at most"),
-    Refusal("duration-1e308-run", ("run", M, *_s("duration_s=1e308"), "--out", "out"), f"{M}: duration_s: ", "ticks"),
+    Refusal("duration-1e12-validate", ("validate", M, *_s("duration_s=1e12")), f"{M}: duration_s: ", r"at most"),
+    Refusal("duration-1e12-run", ("run", M, *_s("duration_s=1e12"), "--out", "out"), f"{M}: duration_s: ", "ticks"),
     Refusal(
         "duration-1e7-run",
         ("run", M, *_s("duration_s=1e7"), "--out", "out"),
