@@ -127,5 +127,6 @@ def test_extreme_values_validate_or_are_refused_and_run(losim: Losim, tmp_path: 
                 broken = violations(o, e)
         if broken:
             failures.append(f"{scenario} {key}={value}: {'; '.join(broken)}\n{o.summary()}")
+            print(failures[-1], flush=True)  # seen at once with -s (the full product takes long)
         shutil.rmtree(d, ignore_errors=True)
     assert not failures, f"{len(failures)} failing cases; the first:\n" + "\n".join(failures[:5])
