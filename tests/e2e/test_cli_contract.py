@@ -376,12 +376,17 @@ def _run_diverged(tmp_path: Path, home: Path, *sets: str) -> tuple[int, str, str
 
 def test_mujoco_instability_ends_the_run_diverged(tmp_path, home) -> None:
     """A base-rate PSD of 1e300 made MuJoCo warn and reset (it does not raise), and the run
-    was reported ok with a rate error of 0.0; the base rate is now bounded up front, so a
-    linear-vibration PSD of 1e300 (not bounded: its effect on the rates goes through the
-    plant) reaches MuJoCo.  Exit 1, diverged, the warning named, an empty stderr (MuJoCo's
-    text kept off it) and no MUJOCO_LOG.TXT in the working folder."""
+    was reported ok with a rate error of 0.0.  Inputs are bounded now (every number 0 or
+    1e-12..1e12 in magnitude), but the largest linear vibration they allow, with the
+    divergence rate raised out of the way, still drives MuJoCo unstable: exit 1, diverged,
+    the warning named, an empty stderr (MuJoCo's text kept off it) and no MUJOCO_LOG.TXT in
+    the working folder."""
     code, out, err, doc = _run_diverged(
-        tmp_path, home, "disturbance.linear_vibration.random=[{axis: z, psd: [[5, 1e300], [200, 1e300]]}]"
+        tmp_path,
+        home,
+        "metrics.divergence_rate_dps=1e12",
+        "gyro.range_dps=1e12",
+        "disturbance.linear_vibration.random=[{axis: z, psd: [[5, 1e12], [200, 1e12]]}]",
     )
     assert code == 1, err
     assert err == ""
@@ -391,21 +396,23 @@ def test_mujoco_instability_ends_the_run_diverged(tmp_path, home) -> None:
     assert sorted(p.name for p in (tmp_path / "cwd").iterdir()) == ["out"]
 
 
-def test_overflowing_metrics_are_a_divergence_not_ok(tmp_path, home) -> None:
+def test_metrics_that_overflow_are_a_divergence_not_ok() -> None:
     """A command step of 1e300 deg/s was status ok with null metrics (the loop's signals
-    stay finite but the metrics overflow); such a command is now refused up front unless the
-    gyro's range and the divergence rate are raised with it, and then it is a divergence."""
-    code, _out, err, doc = _run_diverged(
-        tmp_path,
-        home,
-        "metrics.divergence_rate_dps=1e300",
-        "gyro.range_dps=1e300",
-        "command.steps=[{axis: azimuth, amplitude_dps: 1e200, start_s: 1}]",
-    )
-    assert code == 1, err
-    assert doc["status"] == "diverged"
-    assert doc["reason"].startswith("metrics not finite: "), doc["reason"]
-    assert all(v is not None for v in doc["axes"]["elevation"].values())
+    stay finite, their squares overflow).  Such inputs are refused up front now; the guard
+    behind it stays: a finished run whose signals are made to overflow in the metrics ends
+    diverged with the metrics named, and a run that is left alone stays ok."""
+    from sim import api
+    from sim.core.results import run_metrics
+
+    built = api.resolve(MINIMAL, ["output.recording=false", "duration_s=2.5"])
+    from sim.core.runner import simulate
+
+    res = simulate(built, [1, 2])
+    res.signal("w_true")[:, 0] *= 1e200  # run 0 only: its rate error squares to inf
+    out = run_metrics(res, predict=False)
+    assert out[0]["status"] == "diverged" and out[0]["reason"].startswith("metrics not finite: "), out[0]
+    assert "rate_error_rms_dps" in out[0]["reason"]
+    assert out[1]["status"] == "ok" and all(v is not None for v in out[1]["axes"]["azimuth"].values())
 
 
 def test_help_still_works(home) -> None:
