@@ -138,6 +138,9 @@ def simulate(
         seeds = [int(s) for s in seeds]
         if not seeds:
             raise ValueError("simulate(seeds=[]) : give at least one seed")
+    from sim.core.scenario_checks import check_record_index
+
+    check_record_index(resolved.scenario, len(seeds), resolved.file)  # the recorded run is in the batch
     return Run(_simulate(resolved, seeds, full_record=full_record, progress=progress))
 
 
@@ -182,7 +185,7 @@ def write(run: Run, out_dir: str | Path) -> Path:
     with atomic_dir(out) as tmp:
         write_json(tmp / "metrics.json", doc)
         if scn.output.recording:
-            i = scn.output.record_seed_index  # inside the batch (checked by simulate: check_batch)
+            i = scn.output.record_seed_index  # inside the batch (checked by simulate)
             # a diverged run is recorded up to (not including) the tick it diverged at:
             # that tick and the ones after it hold non-finite or blank (zero) rows
             n_rec = res.n_done if res.status[i] < 0 else min(res.n_done, int(res.status[i]))

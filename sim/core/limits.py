@@ -165,8 +165,9 @@ def check_batch(built, n_runs: int, full_record: bool) -> MemoryEstimate:
     """Everything that refuses a batch of ``n_runs`` runs of ``built`` before it is simulated:
     ``output.record_seed_index`` inside the batch
     (:func:`sim.core.scenario_checks.check_record_index`), then the memory
-    (:func:`check_run`).  The one check of :func:`sim.core.runner.simulate`, ``losim run``
-    and ``losim validate``; return the memory estimate."""
+    (:func:`check_run`).  The check of ``losim run`` and ``losim validate``
+    (:func:`sim.core.runner.simulate` checks the memory alone, :func:`sim.api.simulate` both);
+    return the memory estimate."""
     from sim.core.scenario_checks import check_record_index
 
     check_record_index(built.scenario, n_runs, built.file)

@@ -24,7 +24,7 @@ from models.base_motion import base_motion
 from models.gimbal import BASE_JOINTS
 from models.gyro_signal import gyro_error
 from sim.core import kernel
-from sim.core.limits import check_batch
+from sim.core.limits import check_run
 from sim.core.quiet import quiet_mujoco
 from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved
 from sim.core.scenario import Scenario
@@ -170,7 +170,8 @@ def _simulate(
     if denoiser is not None:
         built = built.with_denoiser(denoiser)
     lay = built.layout
-    check_batch(built, n, full_record)  # refused up front (the memory with its estimate)
+    check_run(built, n, full_record)  # refused up front (the memory with its estimate); a batch may be
+    # part of a larger one (compare's tasks), so output.record_seed_index is sim.api.simulate's to check
     gerr = np.ascontiguousarray(gyro_error(built.gyro, seeds, n_ticks, scn.physics_hz, scn.control_hz))
     scen_dir = built.file.parent if built.file is not None else Path.cwd()
     bm = base_motion(scn.disturbance, seeds, n_ticks, scn.control_hz, scen_dir, built.file)
