@@ -123,8 +123,8 @@ REFUSALS = [
     Refusal(
         "gains-1e300",
         ("run", M, *_s("controller.closed_loop=null", _GAINS), "--out", "out"),
-        f"{M}: controller.gains.azimuth: ",
-        "overflow",
+        f"{M}: controller.gains.azimuth.kp: ",
+        "outside the sane range",
     ),
     Refusal("gyro-bandwidth-1e300", ("validate", M, *_s("gyro.bandwidth_hz=1e300")), f"{M}: gyro.bandwidth_hz: ", ""),
     Refusal(

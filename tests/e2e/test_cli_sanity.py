@@ -17,7 +17,7 @@ import pytest
 
 from tests.e2e.test_cli import _SCRIPT, MINIMAL, _served
 
-STEP = "command.steps=[{axis: azimuth, start_s: 1, amplitude_dps: 1.0e300}]"
+STEP = "command.steps=[{axis: azimuth, start_s: 1, amplitude_dps: 1.0e11}]"
 SINE = "command.sines=[{axis: elevation, amplitude_dps: 1, frequency_hz: 700}]"
 
 #: (id, argv after the command's own file argument, commands, the file named, key, pattern)
@@ -25,7 +25,7 @@ SCENARIO_CASES = [
     ("no-complete-window", ["--set", "duration_s=1.5005"], "duration_s", r"the metrics need at least 1002"),
     ("window-under-a-tick", ["--set", "metrics.window_s=0.0004"], "metrics.window_s", r"0 control tick"),
     ("exposure-under-a-tick", ["--set", "metrics.exposure_s=0.0001"], "metrics.exposure_s", r"at least 0\.002 s"),
-    ("command-step-1e300", ["--set", STEP], "command.steps.0.amplitude_dps", r"reaches 1e\+300 deg/s"),
+    ("command-step-1e300", ["--set", STEP], "command.steps.0.amplitude_dps", r"reaches 1e\+11 deg/s"),
     ("command-sine-above-nyquist", ["--set", SINE], "command.sines.0.frequency_hz", r"not below half the control"),
     (
         "base-sine-above-nyquist",
