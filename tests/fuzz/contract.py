@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sim.api import METRIC_KEYS  # the metrics a run writes: one list, not a copy
 from tests.fuzz.runner import Outcome
 
 #: A line longer than this quotes more than "a short excerpt" of the input.
@@ -38,17 +39,6 @@ MUJOCO_UNSTABLE = ("Nan, Inf or huge value", "The simulation is unstable")
 PWNED = "FUZZ-PWNED"
 #: Commands that simulate, and may therefore exit 1 (diverged).
 SIMULATING = {"run", "compare", "sweep", "analyze"}
-METRIC_KEYS = (
-    "jitter_rms_urad",
-    "exposure_jitter_rms_urad",
-    "peak_urad",
-    "drift_urad_per_s",
-    "los_random_walk_urad_rts",
-    "rate_error_rms_dps",
-    "rate_error_var_dps2",
-    "gyro_noise_var_dps2",
-    "rate_noise_ratio",
-)
 AXES = ("azimuth", "elevation")
 
 
