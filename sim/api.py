@@ -169,11 +169,18 @@ def write(run: Run, out_dir: str | Path) -> Path:
     from dataclasses import replace
 
     from sim.core.atomic import atomic_dir
+    from sim.core.inputs import loaded_files
     from sim.core.results import write_json
     from sim.output.recording import write_recording
 
     out = Path(out_dir)
-    check_out_dir(out)
+    file = run.resolved.file
+    inputs = (
+        []
+        if file is None
+        else [("", file), *((f"{k} of {file}", p) for k, p in loaded_files(run.scenario, file).items())]
+    )
+    check_out_dir(out, inputs)
     res = run.result
     scn = run.scenario
     if scn.output.recording and res.rec.shape[2] <= res.built.layout.n_rec_base:
@@ -182,7 +189,7 @@ def write(run: Run, out_dir: str | Path) -> Path:
             "simulate(..., full_record=True) or set output.recording=false"
         )
     doc = run.metrics_dict()
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "run") as tmp:
         write_json(tmp / "metrics.json", doc)
         if scn.output.recording:
             i = scn.output.record_seed_index  # inside the batch (checked by simulate)
@@ -194,15 +201,16 @@ def write(run: Run, out_dir: str | Path) -> Path:
     return out
 
 
-def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str = "--out") -> None:
-    """Refuse, without creating anything, an output folder that cannot or must not be
+def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str = "--out", command: str = "run") -> None:
+    """Refuse, leaving nothing behind, an output folder that cannot or must not be
     written (:class:`ScenarioError` naming it): a file, ``/``, the current folder or a
-    parent of it, a non-empty folder losim did not write, a folder holding one of
-    ``inputs``, a folder that cannot be created (:func:`sim.core.outdir.check_out_dir`);
-    ``key`` is the option named in the message."""
+    parent of it, a non-empty folder losim did not write, a folder another command than
+    ``command`` wrote (a sweep's), a folder inside another output folder, a folder holding
+    one of ``inputs``, a folder that cannot be created or written
+    (:func:`sim.core.outdir.check_out_dir`); ``key`` is the option named in the message."""
     from sim.core.outdir import check_out_dir as check
 
-    check(out, inputs, key)
+    check(out, inputs, key, command=command)
 
 
 # ----------------------------------------------------------------------------- result objects

@@ -63,6 +63,7 @@ def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> lis
     """The comma-separated denoiser specs of ``option`` of ``command`` (``filters.spec``); a
     malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``."""
     from filters.spec import SpecError, split_denoiser_specs
+    from models.base.names import forbidden_char
     from sim.studies.sweep_identity import denoiser_key
 
     def fail(msg: str) -> NoReturn:
@@ -76,6 +77,8 @@ def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> lis
         fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
     seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
+        if bad := forbidden_char(spec):
+            fail(f"'{spec}' holds {bad}; a denoiser spec is one line of text")
         try:
             key = denoiser_key(spec)
         except SpecError as exc:  # a parameter value that is not plain YAML data
@@ -180,6 +183,8 @@ def view(
         viewer.check_recording(path, read=False)  # before the ports (the file is read through last)
     except ScenarioError as exc:
         _fail(exc.one_line())
+    if not web and (why := viewer.display_problem()) is not None:
+        _fail(f"view: {why}; --web serves the web viewer on 127.0.0.1 instead")
     if web:
         if web_port == grpc_port:
             _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
@@ -191,6 +196,8 @@ def view(
         code = viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port)
     except ScenarioError as exc:  # not a readable recording: refused before any viewer starts
         _fail(exc.one_line())
+    except viewer.ViewerError as exc:  # the viewer stopped with an error (its log is not shown)
+        _fail(f"view: {exc}")
     raise typer.Exit(code)
 
 
@@ -319,7 +326,7 @@ def sweep(
     _check_executor(executor, address)
     try:
         cfg = load_sweep(sweep_file)
-        dest = resolve_out(out, [sweep_file], lambda: cfg.name)
+        dest = resolve_out(out, [sweep_file], lambda: cfg.name, command="sweep", writer_name=cfg.name, keep=True)
         console = Console()
         cfg, rows = run_sweep(
             sweep_file,

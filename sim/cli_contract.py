@@ -9,6 +9,8 @@ single command can:
 * an unexpected exception (a bug: every expected failure has its own one line) is ONE line
   naming the exception and the file its full traceback was written to
   (``$TMPDIR/losim-crash-<time>-<pid>.txt``), exit code 3;
+* a write that does not fit (``ENOSPC``, ``EDQUOT``, ``EFBIG``: a disk that filled while the
+  command ran, after its up-front space check) is ONE line naming the folder, exit code 2;
 * Ctrl-C is ``losim: interrupted``, exit code 130; a closed stdout pipe ends quietly
   with 141 (``128 + SIGPIPE``), as a shell pipeline expects.
 
@@ -98,6 +100,22 @@ def _usage_line(exc: _exc.UsageError) -> str:
     return _one_line(": ".join(p.rstrip(".") if i == len(parts) - 1 else p for i, p in enumerate(parts)))
 
 
+_DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+
+def _disk_full_line(exc: OSError) -> str:
+    """The one line of a write that did not fit: the file or folder, why, what is left."""
+    where = exc.filename or "losim"
+    why = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "the disk quota is used up"}.get(
+        exc.errno or 0, "the file grew past the file-size limit (ulimit -f)"
+    )
+    return _one_line(
+        f"losim: {where}: {why} while writing the output; nothing half-written is left (an output "
+        "folder keeps its previous content, a sweep the points already stored): free some space, or "
+        "choose another --out, and run again"
+    )
+
+
 def write_crash_report(exc: BaseException, argv: Sequence[str]) -> Path:
     """Write the traceback of ``exc`` to ``$TMPDIR/losim-crash-<time>-<pid>.txt``; return the path."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -113,11 +131,12 @@ def _quiet_libraries() -> Iterator[None]:
     """No library chatter on stderr while a command runs: Python warnings (numpy's
     overflow warnings, SciPy's conditioning warnings) unless the user asked for them with
     ``-W``/``PYTHONWARNINGS``, and MuJoCo's warning text (printed, and appended to
-    ``MUJOCO_LOG.TXT`` in the working folder); the commands report what matters themselves
-    (an instability ends the run diverged, ``sim.core.runner``): :mod:`sim.core.quiet`."""
-    from sim.core.quiet import quiet_mujoco, quiet_python_warnings
+    ``MUJOCO_LOG.TXT`` in the working folder), the rerun SDK's log; the commands report what
+    matters themselves (an instability ends the run diverged, ``sim.core.runner``; a full
+    disk is one line): :mod:`sim.core.quiet`."""
+    from sim.core.quiet import quiet_mujoco, quiet_python_warnings, quiet_rerun
 
-    with quiet_mujoco(), quiet_python_warnings():
+    with quiet_mujoco(), quiet_python_warnings(), quiet_rerun():
         yield
 
 
@@ -173,6 +192,8 @@ class LosimGroup(TyperGroup):
                 except Exception:  # noqa: BLE001 - best effort while exiting
                     pass
                 sys.exit(141)
+            if exc.errno in _DISK_FULL:  # the disk filled (or a quota or size limit was hit) meanwhile
+                _die(_disk_full_line(exc), EXIT_USAGE)
             self._internal(exc, argv)
         except Exception as exc:  # noqa: BLE001 - the contract: no traceback, one line, exit 3
             self._internal(exc, argv)

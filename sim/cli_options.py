@@ -5,11 +5,14 @@ raises ``typer.BadParameter``, which ``sim.cli_contract`` prints as one line,
 from __future__ import annotations
 
 import math
+import os
 import re
 import socket
 from pathlib import Path
 
 import typer
+
+from models.base.names import forbidden_char
 
 __all__ = [
     "MAX_SEEDS",
@@ -66,8 +69,11 @@ def out_dir(value: Path | None) -> Path | None:
         return value
     if str(value).strip() in ("", "."):
         raise typer.BadParameter("must name a folder (it is replaced as a whole), not the current folder")
-    here = Path.cwd().resolve()
-    target = value.resolve()
+    bad = forbidden_char(str(value))
+    if bad:
+        raise typer.BadParameter(f"'{value}' holds {bad}; a folder name may not")
+    here = Path(os.path.realpath(os.getcwd()))
+    target = Path(os.path.realpath(value))  # never raises (a loop of links: refused by the folder check)
     if target == here or target in here.parents:
         raise typer.BadParameter(
             f"'{value}' is the current folder or one of its parents; the output folder is replaced whole"

@@ -24,6 +24,9 @@ Where ``renameat2`` is missing (not Linux, or a file system without it) the swap
 back to two renames (``DIR`` to ``<tmp>.old``, ``<tmp>`` to ``DIR``), with a short window
 in which ``DIR`` is missing.
 
+A write that does not fit (``ENOSPC``, ``EDQUOT``, ``EFBIG``: :data:`DISK_FULL`) removes the
+temporary folder like any error and is raised again as an ``OSError`` naming ``DIR``.
+
 Leftovers of killed writers (temporary folders, old folders, lock files) are removed by the
 next :func:`atomic_dir` of the same ``DIR``: only those whose lock can be taken, so a live
 writer's temporary folder is never touched.
@@ -49,9 +52,10 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from sim.core.lifecycle import fault_point
-from sim.core.outdir import MARKER, MARKER_TEXT, check_replaceable
+from sim.core.outdir import MARKER, check_replaceable, marker_text
 
 __all__ = [
+    "DISK_FULL",
     "MARKER",
     "TMP_TAG",
     "atomic_dir",
@@ -63,6 +67,8 @@ __all__ = [
 
 #: Tag in the names of the hidden temporary entries beside an output folder.
 TMP_TAG = ".losim-tmp."
+#: The errors of a write that did not fit: no space, no quota left, a file-size limit.
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 _AT_FDCWD = -100
 _RENAME_NOREPLACE = 1
@@ -259,18 +265,21 @@ def _release(fd: int, lock: Path) -> None:
 
 
 @contextmanager
-def atomic_dir(target: str | Path) -> Iterator[Path]:
+def atomic_dir(target: str | Path, command: str) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``target``; on success it replaces ``target``.
 
     ``target``'s own symbolic link, if it is one, is followed (the folder it points to is
-    replaced).  The marker file :data:`~sim.core.outdir.MARKER` is written into the folder
-    first.  A ``target`` that :func:`~sim.core.outdir.check_replaceable` refuses raises its
+    replaced).  The marker file :data:`~sim.core.outdir.MARKER`, naming ``command`` (the
+    losim command writing, one of :data:`~sim.core.outdir.COMMANDS`), is written into the
+    folder first.  A ``target`` that :func:`~sim.core.outdir.check_replaceable` refuses for
+    ``command`` (another command's folder, a folder losim did not write) raises its
     :class:`~models.base.errors.ScenarioError`, at entry and again just before the swap.  On an
     exception the temporary folder is removed and ``target`` is left as it was; after a
     ``SIGKILL`` the next :func:`atomic_dir` of ``target`` removes what was left (see the
     module docstring for the steps and their fault points).
     """
-    check_replaceable(target)
+    text = marker_text(command)
+    check_replaceable(target, command)
     target = Path(os.path.realpath(target))
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
@@ -280,19 +289,22 @@ def atomic_dir(target: str | Path) -> Iterator[Path]:
     swapped = False
     try:
         tmp.mkdir()
-        (tmp / MARKER).write_text(MARKER_TEXT, encoding="utf-8")
+        (tmp / MARKER).write_text(text, encoding="utf-8")
         yield tmp
         fault_point("output:tmp-complete")
-        check_replaceable(target)  # again: something may have appeared there meanwhile
+        check_replaceable(target, command)  # again: something may have appeared there meanwhile
         old = exchange(tmp, target)
         swapped = True
         fault_point("output:swapped")
         if old is not None:
             _remove(old)
         fault_point("output:cleaned")
-    except BaseException:
+    except BaseException as exc:
         if not swapped:
             _remove(tmp)
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL and not swapped:
+            # the output did not fit (a disk filled meanwhile): name the folder, not the temporary file
+            raise OSError(exc.errno, os.strerror(exc.errno), str(target)) from exc
         raise
     finally:
         _release(fd, lock)

@@ -39,6 +39,9 @@ __all__ = [
     "check_run",
     "check_batch",
     "check_disk",
+    "check_free_space",
+    "recording_bytes",
+    "OUTPUT_BYTES",
 ]
 
 #: Ticks of a run (and of the gyro's start-up calibration), at most: 2^40 (35 years at 1 kHz).
@@ -174,16 +177,35 @@ def check_batch(built, n_runs: int, full_record: bool) -> MemoryEstimate:
     return check_run(built, n_runs, full_record)
 
 
-def check_disk(built, out: Path) -> int:
-    """Refuse (:class:`ScenarioError`, key ``--out``) a run whose ``recording.rrd`` would
-    not fit in the free space of the folder ``out`` goes to (its nearest existing
-    ancestor), before the run; return the estimate, bytes."""
+#: Disk space of each command's output besides its recordings (measured: analyze 0.5 MB,
+#: fit-gyro 0.25 MB, denoise 1 MB, compare's PNGs and tables 0.1 MB), bytes, rounded up.
+OUTPUT_BYTES = {
+    "run": 2**20,
+    "compare": 2 * 2**20,
+    "analyze": 4 * 2**20,
+    "fit-gyro": 4 * 2**20,
+    "denoise": 4 * 2**20,
+    "sweep": 2 * 2**20,
+}
+#: A sweep's store, per point still to run (a record is 2-4 KB), bytes.
+SWEEP_POINT_BYTES = 16 * 2**10
+
+
+def recording_bytes(scn, n_traces: int = 1) -> int:
+    """``recording.rrd`` of ``n_traces`` runs of the scenario ``scn`` on disk, bytes
+    (0 with ``output.recording: false``)."""
+    return int(scn.n_ticks) * _RRD_PER_TICK * int(n_traces) if scn.output.recording else 0
+
+
+def check_free_space(need: int, out: Path, file, key: str, what: str, fix: str) -> int:
+    """Refuse (:class:`ScenarioError` naming ``file`` and ``key``) an output of ``need`` bytes
+    (``what``: "the recording") that would not fit in :data:`MEMORY_FRACTION` of the free
+    space where the folder ``out`` goes (its nearest existing ancestor); ``fix`` says what to
+    do.  Return ``need``."""
     import shutil
 
     from sim.core.outdir import existing_ancestor
 
-    scn = built.scenario
-    need = (int(scn.n_ticks) * _RRD_PER_TICK if scn.output.recording else 0) + 2**20
     anc = existing_ancestor(out)
     try:
         free = shutil.disk_usage(anc).free
@@ -191,9 +213,25 @@ def check_disk(built, out: Path) -> int:
         return need
     if need > MEMORY_FRACTION * free:
         raise ScenarioError(
-            built.file,
-            "output.recording" if scn.output.recording else "--out",
-            f"the recording needs about {_gib(need)} on disk and {anc} has {_gib(free)} free; "
-            "shorten the run or set output.recording: false (docs/errors.md, Limits)",
+            file,
+            key,
+            f"{what} needs about {_gib(need)} on disk and {anc} has {_gib(free)} free; {fix} (docs/errors.md, Limits)",
         )
     return need
+
+
+def check_disk(scn, out: Path, file=None, n_traces: int = 1, command: str = "run") -> int:
+    """Refuse (:class:`ScenarioError`) an output folder of ``command`` for the scenario
+    ``scn`` (a validated Scenario, or a resolved one: its ``.scenario``; read from ``file``)
+    whose ``recording.rrd`` (``n_traces`` runs) and other files would not fit in the free
+    space of the folder ``out`` goes to, before the run; return the estimate, bytes."""
+    if hasattr(scn, "scenario"):  # sim.core.resolve.Resolved
+        file = scn.file if file is None else file
+        scn = scn.scenario
+    rec = recording_bytes(scn, n_traces)
+    need = rec + OUTPUT_BYTES[command]
+    what = "the recording" if rec else "the output"
+    fix = "shorten the run or set output.recording: false" if rec else "free some space or choose another --out"
+    if rec:
+        return check_free_space(need, out, file, "output.recording", what, fix)
+    return check_free_space(need, out, out, "--out", what, fix)

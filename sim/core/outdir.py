@@ -10,20 +10,34 @@ sweep's) ``name`` made into one safe file name by :func:`safe_component`: only
 its hash appended, so two different names never share a folder.  The default folder is
 therefore always one folder directly under ``out/``.
 
+Who wrote a folder
+------------------
+Every folder losim writes holds the marker file :data:`MARKER`; its ``command:`` line names
+the command that wrote it (one of :data:`COMMANDS`) and, for a sweep, a ``name:`` line the
+sweep's name (:func:`marker_text`, :func:`read_marker`).  A command replaces only a folder
+that the same command wrote (``run`` a ``run`` folder, ``compare`` a ``compare`` folder...),
+and a sweep's folder is only ever added to by the same sweep (its resume, ``--fresh``): a
+``run`` of a scenario named like a sweep never deletes the sweep's store.  A marker without
+a ``command:`` line (written before it had one) is read from the folder's summary file
+(``points.jsonl`` a sweep, ``metrics.json`` a run, ...).
+
 Which folder may be written (:func:`check_out_dir`, default or ``--out`` alike)
 --------------------------------------------------------------------------------
 losim replaces its output folder whole, so it refuses, before any work, a folder that:
 
-* exists and is not a folder (a file, a device...);
+* cannot be reached or created (:mod:`sim.core.outpath`): a loop of symbolic links, a
+  symbolic link to nothing, a component that is a file, a name longer than the file system
+  allows, a place where files cannot really be created (read-only, no permission,
+  ``/proc``), tried by creating and removing a probe there;
+* exists and is not a folder (a file, a device...), or is a mount point (it cannot be
+  renamed);
 * is ``/``, the current folder or one of its parents;
-* exists, is not empty and has no marker file :data:`MARKER` (every folder losim writes
-  has one): a folder losim did not write is never replaced nor added to (a folder that an
-  older losim wrote, without the marker, is recognised by its summary file, one of
-  :data:`LEGACY_SUMMARIES`, with nothing but files beside it);
-* holds one of the command's input files (the scenario, a CSV), which the replacement
-  would delete;
-* cannot be created: a parent is a file, not writable, or a path component is longer than
-  the file system allows.
+* exists, is not empty and has no marker file :data:`MARKER`: a folder losim did not write
+  is never replaced nor added to;
+* was written by another command (see above);
+* is inside another folder losim wrote (which its command would replace, or a sweep's);
+* holds one of the command's input files (the scenario, a CSV, a file the scenario loads
+  such as ``gimbal.model_file``), which the replacement would delete.
 
 The refusal is a :class:`~models.base.errors.ScenarioError` naming the folder (one line,
 exit code 2 at the command line).
@@ -32,38 +46,56 @@ exit code 2 at the command line).
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
 from models.base.errors import ScenarioError
+from sim.core.outpath import path_problem, probe_writable
 
 __all__ = [
+    "COMMANDS",
     "MARKER",
     "NAME_LIMIT",
     "OUT_ROOT",
+    "Writer",
     "check_out_dir",
     "check_replaceable",
     "default_out",
     "ensure_output_dir",
     "existing_ancestor",
+    "marker_text",
+    "read_marker",
     "resolve_out",
-    "is_losim_output",
     "safe_component",
 ]
 
-#: File written into every output folder: "losim wrote this folder and may replace it".
+#: File written into every output folder: "losim wrote this folder, this command may replace it".
 MARKER = ".losim-output"
+#: The commands that write an output folder (the ``command:`` line of the marker).
+COMMANDS = ("run", "compare", "analyze", "sweep", "fit-gyro", "denoise")
 #: Root of the default output folders (relative to the current folder).
 OUT_ROOT = Path("out")
 #: Longest default folder name.
 NAME_LIMIT = 80
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 MARKER_TEXT = (
-    "This folder was written by losim. The next losim command that writes here replaces it\n"
-    "as a whole (see docs/errors.md, 'What each command leaves on disk').\n"
+    "This folder was written by losim. The command named below replaces it as a whole when it\n"
+    "writes here again (a sweep adds to it); other commands refuse it (see docs/errors.md,\n"
+    "'What each command leaves on disk').\n"
 )
+#: A folder without a ``command:`` line in its marker: its command, from its summary file.
+_LEGACY = (
+    (("points.jsonl", "points.csv"), "sweep"),
+    (("metrics.json",), "run"),
+    (("compare.csv",), "compare"),
+    (("analyze.json",), "analyze"),
+    (("denoise.json",), "denoise"),
+)
+_MARKER_BYTES = 65536
 
 
 def safe_component(name: str, limit: int = NAME_LIMIT) -> str:
@@ -91,40 +123,106 @@ def existing_ancestor(path: str | Path) -> Path:
     return anc
 
 
+# ----------------------------------------------------------------------------- the marker
+@dataclass(frozen=True)
+class Writer:
+    """Who wrote an output folder, from its marker (:func:`read_marker`).
+
+    ``command`` is one of :data:`COMMANDS`; ``""`` for a folder holding nothing but the
+    marker (any command may replace it), ``"?"`` for a marker that does not say and a
+    folder whose summary file does not tell either.  ``name`` is a sweep's name (None when
+    unknown); ``legacy`` is True for a marker without a ``command:`` line.
+    """
+
+    command: str
+    name: str | None = None
+    legacy: bool = False
+
+    def describe(self) -> str:
+        """``losim sweep (sweep 'x')``, ``losim run``, ``an older losim``."""
+        if self.command == "?":
+            return "an older losim (its marker does not say which command)"
+        return f"losim {self.command}" + (f" (sweep '{self.name}')" if self.name is not None else "")
+
+
+def marker_text(command: str, name: str | None = None) -> str:
+    """The content of :data:`MARKER` for a folder written by ``command`` (a sweep: ``name``)."""
+    if command not in COMMANDS:
+        raise ValueError(f"not a command that writes a folder: {command!r}")
+    return MARKER_TEXT + f"command: {command}\n" + (f"name: {json.dumps(name)}\n" if name is not None else "")
+
+
+def _infer(folder: Path) -> str:
+    names = {n for n in os.listdir(folder) if n != MARKER}
+    if not names:
+        return ""
+    for files, command in _LEGACY:
+        if names.intersection(files):
+            return command
+    if any(n.endswith("_fit.json") for n in names):
+        return "fit-gyro"
+    return "?"
+
+
+def read_marker(folder: str | Path) -> Writer | None:
+    """Who wrote ``folder`` (:class:`Writer`), or None when it has no marker file."""
+    m = Path(folder) / MARKER
+    if not m.is_file():
+        return None
+    try:
+        with open(m, "rb") as fh:
+            text = fh.read(_MARKER_BYTES).decode("utf-8", "replace")
+    except OSError:
+        return Writer("?")
+    fields = {}
+    for line in text.splitlines():
+        k, sep, v = line.partition(":")
+        if sep and k.strip() in ("command", "name"):
+            fields.setdefault(k.strip(), v.strip())
+    if "command" not in fields:
+        try:
+            return Writer(_infer(Path(folder)), legacy=True)
+        except OSError:
+            return Writer("?", legacy=True)
+    name = None
+    if "name" in fields:
+        try:
+            name = json.loads(fields["name"])
+        except ValueError:
+            name = fields["name"]
+        name = name if isinstance(name, str) else str(name)
+    return Writer(fields["command"], name)
+
+
+def _write_marker(folder: Path, command: str, name: str | None) -> None:
+    tmp = folder / f"{MARKER}.{os.getpid()}.tmp"
+    tmp.write_text(marker_text(command, name), encoding="utf-8")
+    os.replace(tmp, folder / MARKER)
+
+
+# ----------------------------------------------------------------------------- the rules
 def resolve_out(
-    out: str | Path | None, inputs: Iterable[str | Path], name: Callable[[], str], suffix: str = ""
+    out: str | Path | None,
+    inputs: Iterable[str | Path | tuple[str, str | Path]],
+    name: Callable[[], str],
+    suffix: str = "",
+    *,
+    command: str,
+    writer_name: str | None = None,
+    keep: bool = False,
 ) -> Path:
-    """The output folder of a command, checked (:func:`check_out_dir`) before any work:
+    """The output folder of ``command``, checked (:func:`check_out_dir`) before any work:
     ``out`` (``--out``) if given, else :func:`default_out` of ``name()`` (the scenario's
     name, only read when needed) and ``suffix``.  A refusal names ``--out``, or no key for
     the default folder."""
     inputs = list(inputs)
+    kw = {"command": command, "name": writer_name, "keep": keep}
     if out is not None:
-        check_out_dir(out, inputs)
+        check_out_dir(out, inputs, **kw)
         return Path(out)
     dest = default_out(name(), suffix)
-    check_out_dir(dest, inputs, key="")
+    check_out_dir(dest, inputs, key="", **kw)
     return dest
-
-
-#: The summary file of each command's output folder as losim wrote it before the marker
-#: existed (run, compare, analyze, denoise, sweep): such a folder is still losim's to replace.
-LEGACY_SUMMARIES = ("metrics.json", "summary.json", "analyze.json", "denoise.json", "points.csv")
-
-
-def is_losim_output(folder: str | Path) -> bool:
-    """Whether ``folder`` carries losim's marker file, or (written by a losim from before
-    the marker) one of :data:`LEGACY_SUMMARIES` beside nothing but files."""
-    folder = Path(folder)
-    if (folder / MARKER).is_file():
-        return True
-    try:
-        with os.scandir(folder) as it:
-            entries = list(it)
-    except OSError:
-        return False
-    names = {e.name for e in entries}
-    return bool(names.intersection(LEGACY_SUMMARIES)) and all(e.is_file(follow_symlinks=False) for e in entries)
 
 
 def _is_empty(folder: Path) -> bool:
@@ -132,10 +230,29 @@ def _is_empty(folder: Path) -> bool:
         return next(it, None) is None
 
 
-def check_replaceable(out: str | Path, key: str = "") -> None:
-    """Refuse a folder losim must not replace or add to (:class:`ScenarioError`): a
-    non-folder, ``/``, the current folder or a parent of it, a non-empty folder without
-    :data:`MARKER`.  A missing folder is fine."""
+def _refusal(shown: str | Path, key: str, command: str, name: str | None, w: Writer) -> ScenarioError:
+    fix = "choose another --out, or delete that folder first"
+    if w.command == "sweep":
+        whose = f"sweep '{w.name}'" if w.name is not None else "a sweep"
+        this = f" (this is sweep '{name}')" if command == "sweep" else ""
+        return ScenarioError(
+            shown,
+            key,
+            f"holds the results of {whose} (written by losim sweep: its store and report), which only "
+            f"that sweep adds to{this}: {fix}",
+        )
+    return ScenarioError(
+        shown,
+        key,
+        f"was written by {w.describe()}; losim {command} replaces only a folder that losim {command} wrote: {fix}",
+    )
+
+
+def check_replaceable(out: str | Path, command: str, key: str = "", name: str | None = None) -> None:
+    """Refuse a folder ``command`` must not replace or add to (:class:`ScenarioError`): a
+    non-folder or a mount point, ``/``, the current folder or a parent of it, a non-empty
+    folder without :data:`MARKER`, a folder another command (or another sweep than ``name``)
+    wrote.  A missing folder is fine."""
     shown = out
     p = Path(os.path.realpath(out))
     cwd = Path(os.path.realpath(os.getcwd()))
@@ -146,19 +263,61 @@ def check_replaceable(out: str | Path, key: str = "") -> None:
         return
     if not p.is_dir():
         raise ScenarioError(shown, key, "exists and is not a folder (losim's output is a folder, replaced whole)")
-    if not is_losim_output(p) and not _is_empty(p):
+    if os.path.ismount(p):
         raise ScenarioError(
             shown,
             key,
-            f"is a folder that losim did not write (no {MARKER} in it) and is not empty; losim replaces "
-            "its output folder whole: choose a new or empty folder, or remove this one",
+            "is a mount point, which cannot be replaced (losim renames its output folder): choose a folder in it",
         )
+    w = read_marker(p)
+    try:
+        if w is None and not _is_empty(p):
+            raise ScenarioError(
+                shown,
+                key,
+                f"is a folder that losim did not write (no {MARKER} in it) and is not empty; losim replaces "
+                "its output folder whole: choose a new or empty folder, or remove this one",
+            )
+    except OSError as exc:
+        raise ScenarioError(shown, key, f"cannot be read ({exc.strerror})") from None
+    if w is None or w.command == "":
+        return
+    if w.command != command or (command == "sweep" and None not in (w.name, name) and w.name != name):
+        raise _refusal(shown, key, command, name, w)
 
 
-def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str = "--out") -> None:
-    """Refuse, without creating anything, an output folder that cannot or must not be
-    written (the rules of the module docstring); ``inputs`` are the command's input files,
-    ``key`` is named in the message (``--out``; ``""`` for a default folder).
+def _inputs(inputs: Iterable[str | Path | tuple[str, str | Path]]) -> list[tuple[str, Path]]:
+    out = []
+    for item in inputs:
+        label, f = item if isinstance(item, tuple) else ("", item)
+        out.append((label, Path(f)))
+    return out
+
+
+def _locations(f: Path) -> set[Path]:
+    """Where the input ``f`` is: its own name (a link in a folder is deleted with it) and
+    the file it points to."""
+    a = Path(os.path.abspath(f))
+    return {Path(os.path.realpath(f)), Path(os.path.realpath(a.parent)) / a.name}
+
+
+def check_out_dir(
+    out: str | Path,
+    inputs: Iterable[str | Path | tuple[str, str | Path]] = (),
+    key: str = "--out",
+    *,
+    command: str,
+    name: str | None = None,
+    keep: bool = False,
+) -> None:
+    """Refuse an output folder of ``command`` that cannot or must not be written (the rules
+    of the module docstring), before any work; nothing is left behind (a probe folder is
+    created and removed where the output will be created).
+
+    ``inputs`` are the command's input files, each a path or a ``(label, path)`` pair naming
+    it (``"gimbal.model_file of s.yaml"``); ``key`` is named in the message (``--out``; ``""``
+    for a default folder); ``name`` is a sweep's name; ``keep`` is True for a folder that is
+    added to (a sweep's: the probe goes into the folder itself when it exists).
 
     Raises
     ------
@@ -166,6 +325,9 @@ def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str =
         Naming ``out`` and the reason.
     """
     shown = out
+    for candidate in (out, os.path.realpath(out)):
+        if (why := path_problem(candidate)) is not None:
+            raise ScenarioError(shown, key, f"cannot be written: {why}")
     p = Path(os.path.realpath(out))
     anc = existing_ancestor(p)
     try:
@@ -177,24 +339,46 @@ def check_out_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str =
             raise ScenarioError(shown, key, f"the name '{part[:40]}...' is longer than {name_max} bytes")
     if len(os.fsencode(str(p))) >= 4000:
         raise ScenarioError(shown, key, "the path is too long")
-    check_replaceable(out, key)
-    for f in inputs:
-        fp = Path(os.path.realpath(f))
-        if p in fp.parents:
-            raise ScenarioError(shown, key, f"holds the input {f}, which replacing the folder would delete")
-    if not anc.is_dir():
-        raise ScenarioError(shown, key, f"{anc} is a file, not a folder")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ScenarioError(shown, key, f"no permission to write in {anc}")
+    check_replaceable(out, command, key, name)
+    for a in p.parents:
+        w = read_marker(a)
+        if w is not None:
+            raise ScenarioError(
+                shown,
+                key,
+                f"is inside {a}, a folder written by {w.describe()} (replaced whole, or a sweep's): "
+                "choose a folder outside it",
+            )
+    for label, f in _inputs(inputs):
+        if any(loc == p or p in loc.parents for loc in _locations(f)):
+            what = f"{f} ({label})" if label else f"the input {f}"
+            raise ScenarioError(
+                shown,
+                key,
+                f"holds {what}, which replacing the folder would delete: move it out, or choose another --out",
+            )
+    where = p if keep and p.is_dir() else existing_ancestor(p.parent)
+    if not where.is_dir():
+        raise ScenarioError(shown, key, f"{where} is a file, not a folder")
+    if (why := probe_writable(where)) is not None:
+        raise ScenarioError(shown, key, f"cannot be written: {why}")
 
 
-def ensure_output_dir(out: str | Path, inputs: Iterable[str | Path] = (), key: str = "--out") -> Path:
+def ensure_output_dir(
+    out: str | Path,
+    inputs: Iterable[str | Path | tuple[str, str | Path]] = (),
+    key: str = "--out",
+    *,
+    command: str = "sweep",
+    name: str | None = None,
+) -> Path:
     """For an output folder that is added to rather than replaced (a sweep's): check it
-    (:func:`check_out_dir`), create it and write the marker.  Returns it."""
-    check_out_dir(out, inputs, key)
+    (:func:`check_out_dir`), create it and write the marker (``command`` and ``name``; a
+    marker without a ``command:`` line is completed).  Returns it."""
+    check_out_dir(out, inputs, key, command=command, name=name, keep=True)
     p = Path(out)
     p.mkdir(parents=True, exist_ok=True)
-    marker = p / MARKER
-    if not marker.exists():
-        marker.write_text(MARKER_TEXT, encoding="utf-8")
+    w = read_marker(p)
+    if w is None or w.legacy or (w.name is None and name is not None):
+        _write_marker(p, command, name)
     return p

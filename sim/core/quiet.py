@@ -6,6 +6,10 @@ run on an instability through the batch's counters instead (``sim.core.runner``)
 command line reports what matters itself.  :func:`quiet_python_warnings` ignores Python
 warnings in this process and in the processes it starts (``PYTHONWARNINGS``, read by a
 sweep's spawned workers) unless the user asked for them with ``-W`` or ``PYTHONWARNINGS``.
+:func:`quiet_rerun` turns the rerun SDK's log off (``RUST_LOG=off``, read when ``rerun`` is
+first imported) unless the user set ``RUST_LOG``: a recording that cannot be written (a full
+disk) raises an exception that the command reports in one line, and rerun's own ``ERROR``
+and ``WARN`` lines about it would only repeat it on stderr.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["quiet_mujoco", "quiet_python_warnings"]
+__all__ = ["quiet_mujoco", "quiet_python_warnings", "quiet_rerun"]
 
 
 def _drop(_msg: str) -> None:
@@ -50,3 +54,17 @@ def quiet_python_warnings() -> Iterator[None]:
             yield
     finally:
         os.environ.pop("PYTHONWARNINGS", None)
+
+
+@contextmanager
+def quiet_rerun() -> Iterator[None]:
+    """The rerun SDK's log off while the block runs (``RUST_LOG=off`` for this process and
+    the processes it starts), unless ``RUST_LOG`` is set."""
+    if "RUST_LOG" in os.environ:
+        yield
+        return
+    os.environ["RUST_LOG"] = "off"
+    try:
+        yield
+    finally:
+        os.environ.pop("RUST_LOG", None)

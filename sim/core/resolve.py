@@ -12,6 +12,7 @@ Variants are :meth:`Resolved.replace` (never YAML strings).  It is frozen and pi
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -161,7 +162,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
         raise ScenarioError(file, key, f"the gyro's signal path cannot be built from these numbers ({why})") from None
     if scn.gimbal.model_file:
         base = file.parent if file is not None else Path.cwd()
-        mpath = (base / scn.gimbal.model_file).resolve()
+        mpath = Path(os.path.realpath(base / scn.gimbal.model_file))  # (a loop of links: 'no such file')
         if not is_file(mpath):
             raise ScenarioError(file, "gimbal.model_file", f"no such MJCF file: {mpath}")
         xml = mpath.read_text()

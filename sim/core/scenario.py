@@ -23,6 +23,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
 from models.base.errors import ScenarioError
+from models.base.names import forbidden_char
 from models.base.schema import NonNeg, Pos, StrictModel, base_message, input_text
 from models.base.ticks import run_ticks
 from models.base.yamlio import is_file, load_yaml, read_yaml
@@ -141,7 +142,8 @@ class Scenario(StrictModel):
     """A closed-loop scenario (top level of the YAML)."""
 
     name: str = Field(
-        description="Scenario name (1-100 characters; no `/`, `\\`, control characters or leading `.`): "
+        description="Scenario name (1-100 characters; no `/`, `\\`, control, format or line-separator characters, "
+        "no leading `.`): "
         "it names the default output folder out/<name>."
     )
     description: str = Field("", description="Free text.")
@@ -168,10 +170,12 @@ class Scenario(StrictModel):
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
-        if not 0 < len(v) <= 100 or not v.strip() or v[0] == "." or any(c in "/\\" or ord(c) < 32 for c in v):
+        bad = forbidden_char(v)
+        if not 0 < len(v) <= 100 or not v.strip() or v[0] == "." or any(c in "/\\" for c in v) or bad:
             raise ValueError(
-                "must be 1 to 100 characters, not blank, not starting with '.', without '/', '\\' or control "
-                "characters (it names the default output folder out/<name>)"
+                "must be 1 to 100 characters, not blank, not starting with '.', without '/', '\\', control, "
+                "format or line-separator characters (it names the default output folder out/<name>)"
+                + (f"; it holds {bad}" if bad else "")
             )
         return v
 

@@ -243,16 +243,21 @@ def analyze_main(scenario: Path, sets: list[str], out: Path | None) -> int:
 
     from filters.registry import DenoiserSpecError
     from sim.core.atomic import atomic_dir
+    from sim.core.inputs import scenario_inputs
+    from sim.core.limits import check_disk
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
     scenario = Path(scenario)
-    out = resolve_out(out, [scenario], lambda: load_scenario(scenario, list(sets)).name, "-analyze")  # before any work
+    scn = load_scenario(scenario, list(sets))
+    # before any work: the folder, the files it must not hold, the disk space
+    out = resolve_out(out, scenario_inputs(scenario, sets, scn), lambda: scn.name, "-analyze", command="analyze")
+    check_disk(scn, Path(out), scenario, 0, "analyze")
     try:
         res = analyze(scenario, list(sets))
     except DenoiserSpecError as exc:
         raise ScenarioError(scenario, exc.key, str(exc)) from None
-    with atomic_dir(Path(out)) as tmp:
+    with atomic_dir(Path(out), "analyze") as tmp:
         write_outputs(res, tmp)
     console = Console()
     print_tables(res, console)

@@ -128,15 +128,23 @@ def compare_main(
 ) -> int:
     """Run the comparison (of ``configs_file``'s configurations, else of ``denoisers``),
     print the tables, write the outputs atomically; 0, or 1 when a run diverged."""
+    from sim.core.inputs import config_inputs, scenario_inputs
+    from sim.core.limits import check_disk
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
-    inputs = [path] + ([configs_file] if configs_file is not None else [])
-    out = resolve_out(out, inputs, lambda: load_scenario(path, sets).name, "-compare")  # before any run
+    scn = load_scenario(path, sets)
+    inputs = scenario_inputs(path, sets, scn)
     if configs_file is not None:
         configs = load_configs(configs_file)
+        inputs += [("the --configs file", configs_file), *config_inputs(path, sets, configs)]
+        n_configs = len(configs)
     else:
         check_denoisers(denoisers, path)
+        n_configs = len(denoisers)
+    # before any run: the folder, the files it must not hold, the disk space
+    out = resolve_out(out, inputs, lambda: scn.name, "-compare", command="compare")
+    check_disk(scn, Path(out), path, n_configs, "compare")
     console = Console(width=None if sys.stdout.isatty() else 170)
     with Progress(
         TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(), console=console, transient=True
@@ -153,7 +161,7 @@ def compare_main(
             cr = run_configs(path, configs, n_seeds, sets, progress=cb, configs_file=configs_file, **run)
         else:
             cr = run_compare(path, denoisers, n_seeds, sets, progress=cb, **run)
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "compare") as tmp:
         write_outputs(cr, tmp)
     for t in compare_tables(cr):
         console.print(t)

@@ -8,6 +8,7 @@ layout is described in :mod:`sim.output.recording_paths`.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import uuid
@@ -58,7 +59,6 @@ _FIELDS_N2 = (
 )
 _FIELDS_N3 = ("base_rate_dps", "base_pos_m", "payload_pos_m")
 _FIELDS_N4 = ("base_quat_wxyz", "yoke_quat_wxyz", "payload_quat_wxyz")
-
 
 
 def _check_trace(key: str, trace: RunTrace) -> int:
@@ -209,13 +209,41 @@ def write_recording(
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
+        refused = _write_refused(tmp) if isinstance(exc, RuntimeError) else None
         try:
             rec.disconnect()
+        except Exception:  # noqa: BLE001 - already failing: the first error is the one to report
+            pass
         finally:
             tmp.unlink(missing_ok=True)
+        if refused is not None:  # rerun's file writer reports a full disk as a RuntimeError
+            raise OSError(refused, os.strerror(refused), str(path)) from exc
         raise
     return path
+
+
+def _write_refused(tmp: Path) -> int | None:
+    """Why the rerun file writer failed on ``tmp``, if the file system refused the write:
+    ``ENOSPC`` (less than 1 MiB, or no inode, left where it goes), ``EFBIG`` (the file reached
+    the process's ``RLIMIT_FSIZE``); None if neither (another error)."""
+    try:
+        st = os.statvfs(tmp.parent)
+        size = os.stat(tmp).st_size if tmp.exists() else 0
+    except OSError:
+        return None
+    blocks = st.f_bfree if os.geteuid() == 0 else st.f_bavail  # root may use the reserved blocks
+    if blocks * st.f_frsize < 2**20 or (st.f_files and st.f_favail == 0):
+        return errno.ENOSPC
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    except (ImportError, OSError, ValueError):  # pragma: no cover - not POSIX
+        return None
+    if soft != resource.RLIM_INFINITY and size + 2**20 >= soft:
+        return errno.EFBIG
+    return None
 
 
 def read_recording_summary(path: Path) -> dict[str, int]:

@@ -37,13 +37,16 @@ def check_run_command(resolved, n_seeds: int = 1) -> None:
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
+    from sim.core.inputs import scenario_inputs
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
-    out = resolve_out(out, [path], lambda: load_scenario(path, sets).name)  # before the design and run
+    scn = load_scenario(path, sets)
+    # before the design and the run: the folder, the files it must not hold, the disk space
+    out = resolve_out(out, scenario_inputs(path, sets, scn), lambda: scn.name, command="run")
+    check_disk(scn, Path(out), path)
     resolved = api.resolve(path, sets)
-    check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
-    check_disk(resolved, Path(out))  # before the run, not after it
+    check_run_command(resolved, n_seeds)  # the simulation checks it too
     with RunProgress("run", resolved.scenario.control_hz) as progress:
         run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress)
     scn = run.scenario

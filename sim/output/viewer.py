@@ -13,6 +13,13 @@ in its own process group, which :func:`stop` kills as a whole; the kernel kills 
 A file that is not a readable recording is refused before (:func:`check_recording`).  The address to open is
 ``http://127.0.0.1:W/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3AG%2Fproxy``.
 
+The recording is given to the binary as an absolute path (:func:`path_arg`), so a file named
+``--version`` is a file, never an option.  The native viewer needs a display: without one
+(no ``DISPLAY``, ``WAYLAND_DISPLAY`` or ``WAYLAND_SOCKET`` on Linux) :func:`view` refuses at
+once (:class:`ViewerError`, suggesting ``--web``).  The binary's own log goes to an anonymous
+temporary file, not to the terminal; when the viewer stops with an error, its ``Error:``
+line becomes the one line of :class:`ViewerError`.
+
 Analytics
 ---------
 The rerun binary keeps an analytics configuration in ``$XDG_CONFIG_HOME/rerun`` and a session
@@ -28,10 +35,14 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 from urllib.parse import quote
@@ -39,7 +50,10 @@ from urllib.parse import quote
 from sim.core.lifecycle import popen_kwargs
 
 __all__ = [
+    "ViewerError",
     "check_recording",
+    "display_problem",
+    "path_arg",
     "check_port",
     "child_env",
     "rerun_binary",
@@ -51,6 +65,57 @@ __all__ = [
 
 _File = int | IO[Any] | None
 _RRD_MAGIC = b"RRF2"
+_DISPLAY_VARS = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+
+
+class ViewerError(Exception):
+    """The viewer cannot run here (no display) or stopped with an error; the message is one
+    line for the command line (``losim: view: MESSAGE``, exit code 2)."""
+
+
+def path_arg(path: Path) -> str:
+    """``path`` as the viewer's argument: absolute, so that no file name (``--version``,
+    ``-h``) is read as an option."""
+    return os.path.abspath(path)
+
+
+@contextmanager
+def _rrd_name(path: Path) -> Iterator[Path]:
+    """``path``, or for a recording whose name does not end in ``.rrd`` (rerun loads only
+    those) a link to it so named in a temporary folder, removed afterwards."""
+    if path.suffix == ".rrd":
+        yield path
+        return
+    with tempfile.TemporaryDirectory(prefix="losim-view-") as d:
+        link = Path(d) / "recording.rrd"
+        link.symlink_to(os.path.abspath(path))
+        yield link
+
+
+def display_problem(env: dict[str, str] | None = None) -> str | None:
+    """Why the native viewer cannot open a window here (no display on Linux and the other
+    X11/Wayland systems), or None."""
+    if os.name != "posix" or sys.platform == "darwin":
+        return None
+    env = dict(os.environ) if env is None else env
+    if any(env.get(k) for k in _DISPLAY_VARS):
+        return None
+    return "no display for the native viewer (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+
+
+def _viewer_error(code: int, log: IO[bytes], web: bool) -> ViewerError:
+    """The one line for a viewer that stopped by itself with ``code`` != 0: its last
+    ``Error:`` line (rerun's source locations dropped), else its last line."""
+    log.seek(0, os.SEEK_END)
+    log.seek(max(0, log.tell() - 65536))
+    lines = [ln.strip() for ln in log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+    lines = [re.sub(r"\x1b\[[0-9;]*m", "", ln) for ln in lines]
+    errors = [ln for ln in lines if ln.startswith("Error:")]
+    reason = (errors or lines or [""])[-1].removeprefix("Error:").strip()
+    reason = re.sub(r"(os error )?at \S+\.rs:\d+:\s*", "", reason)[:200]
+    how = f"was killed by signal {-code}" if code < 0 else f"stopped with exit code {code}"
+    hint = "" if web else "; --web serves the web viewer on 127.0.0.1 instead"
+    return ViewerError(f"the rerun viewer {how}" + (f": {reason}" if reason else "") + hint)
 
 
 def rerun_binary() -> Path:
@@ -247,7 +312,7 @@ def start_web_server(
         raise ValueError(f"web_port and grpc_port must differ, both are {web_port}")
     cmd = [
         str(rerun_binary()),
-        str(path),
+        path_arg(path),
         "--serve-web",
         "--bind",
         "127.0.0.1",
@@ -354,7 +419,7 @@ def view(
     Returns
     -------
     int
-        The viewer's exit code if it ended by itself, 0 if we stopped it on Ctrl-C / SIGTERM.
+        0: the viewer was closed, or we stopped it on Ctrl-C / SIGTERM.
 
     Raises
     ------
@@ -362,23 +427,33 @@ def view(
         If the rerun binary does not exist.
     ScenarioError
         If ``path`` is not a readable recording (:func:`check_recording`): missing included.
+    ViewerError
+        The native viewer without a display (:func:`display_problem`), before it starts; a
+        viewer that stopped by itself with an error, with its reason.
     """
     path = Path(path)
+    if not web and (why := display_problem()) is not None:
+        raise ViewerError(f"{why}; --web serves the web viewer on 127.0.0.1 instead")
     check_recording(path)
-    if web:
-        proc, url = start_web_server(path, web_port, grpc_port)
-        print(f"rerun web viewer: {url}", flush=True)
-        print("press Ctrl-C to stop", file=sys.stderr, flush=True)
-    else:
-        proc = subprocess.Popen(
-            [str(rerun_binary()), str(path), "--bind", "127.0.0.1"],
-            env=child_env(),
-            stdin=subprocess.DEVNULL,
-            start_new_session=True,
-            **popen_kwargs(),
-        )
-    try:
-        code = _wait_interruptible(proc)
-    finally:
-        stop(proc)
-    return 0 if code is None else code
+    with tempfile.TemporaryFile() as log, _rrd_name(path) as path:  # the binary's log: read only when it fails
+        if web:
+            proc, url = start_web_server(path, web_port, grpc_port, stdout=log, stderr=log)
+            print(f"rerun web viewer: {url}", flush=True)
+            print("press Ctrl-C to stop", file=sys.stderr, flush=True)
+        else:
+            proc = subprocess.Popen(
+                [str(rerun_binary()), path_arg(path), "--bind", "127.0.0.1"],
+                env=child_env(),
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=log,
+                start_new_session=True,
+                **popen_kwargs(),
+            )
+        try:
+            code = _wait_interruptible(proc)
+        finally:
+            stop(proc)
+        if code:
+            raise _viewer_error(code, log, web)
+    return 0

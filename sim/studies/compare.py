@@ -26,6 +26,7 @@ import numpy as np
 from filters.base import LTIDenoiser
 from filters.spec import parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError, excerpt
+from models.base.names import forbidden_char
 from models.base.yamlio import is_file, read_yaml
 from sim.core.limits import check_run
 from sim.core.resolve import Resolved, resolve, resolve_pinned
@@ -72,6 +73,8 @@ def load_configs(file: Path) -> dict[str, list[str]]:
     for name, sets in data.items():
         if not isinstance(name, str) or not name.strip():
             raise ScenarioError(file, excerpt(name), "a configuration name must be a non-empty string")
+        if bad := forbidden_char(name):
+            raise ScenarioError(file, excerpt(name), f"a configuration name is one line of text; this one holds {bad}")
         if sets is None:
             sets = []
         if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):

@@ -52,7 +52,7 @@ from models.base.errors import ScenarioError
 from models.base.schema import StrictModel, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
-from sim.core.limits import estimate_run_bytes
+from sim.core.limits import OUTPUT_BYTES, SWEEP_POINT_BYTES, check_free_space, estimate_run_bytes
 from sim.core.outdir import check_out_dir, ensure_output_dir, existing_ancestor
 from sim.core.trace import AXES
 from sim.studies.executors import LocalPool, RayTasks, check_memory
@@ -207,7 +207,7 @@ def plan(path: Path, code: dict | None = None) -> tuple[SweepConfig, Path, list[
 
     path = Path(path)
     cfg = load_sweep(path)
-    scenario = (path.parent / cfg.scenario).resolve()
+    scenario = Path(os.path.realpath(path.parent / cfg.scenario))  # (never raises on a loop of links)
     if not scenario.is_file():
         raise ScenarioError(path, "scenario", f"no such scenario file: {scenario}")
     code = code_fingerprint() if code is None else code
@@ -361,13 +361,21 @@ def run_sweep(
     path = Path(path)
     code = code_fingerprint()
     cfg, scenario, pts = plan(path, code)
-    store_path = (path.parent / cfg.store).resolve() if cfg.store else Path(out) / "points.jsonl"
+    store_path = Path(os.path.realpath(path.parent / cfg.store)) if cfg.store else Path(out) / "points.jsonl"
     check_store(store_path, path)
     _check_writable(path, Path(out), store_path)
-    check_out_dir(out, [path])  # a folder that is not losim's is refused before any work
+    check_out_dir(out, [path], command="sweep", name=cfg.name, keep=True)  # not this sweep's: refused before any work
     probe_lock(store_path)
     stored = {} if fresh else read_store(store_path)
     todo = [p for p in pts if p.point_id not in stored]
+    check_free_space(
+        OUTPUT_BYTES["sweep"] + len(todo) * SWEEP_POINT_BYTES,
+        store_path.parent,
+        path,
+        "--out",
+        "the store",
+        "free some space or choose another --out",
+    )
     jobs = {p.point_id: Job(str(scenario), p.sets, cfg.seeds, p.point_id, code, p.denoiser, p.overrides) for p in todo}
     n_workers = max(1, min(workers, len(todo)))
     if executor == "local" and todo:
@@ -388,7 +396,7 @@ def run_sweep(
             need = max(estimate_run_bytes(b, cfg.seeds, False).total for b in built.values())
             check_memory(n_workers, path, need)
         fault_point("sweep:validated")
-        ensure_output_dir(out, [path])  # created and marked as losim's
+        ensure_output_dir(out, [path], name=cfg.name)  # created and marked as this sweep's
         with Store(store_path) as st:
             fault_point("sweep:store-opened")
             if fresh:

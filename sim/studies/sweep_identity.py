@@ -122,16 +122,11 @@ def file_digest(path: Path) -> str:
 
 
 def _named_files(scn: Scenario, file: Path) -> dict[str, Path]:
-    """Every file the scenario names, by key, resolved as the run resolves it."""
-    base = file.parent
-    out = {}
-    if scn.gimbal.model_file:
-        out["gimbal.model_file"] = (base / scn.gimbal.model_file).resolve()
-    prof = scn.disturbance.base_rate.profile_csv
-    if prof is not None:
-        p = Path(prof.file)
-        out["disturbance.base_rate.profile_csv.file"] = (p if p.is_absolute() else base / p).resolve()
-    return out
+    """Every file the scenario names, by key, resolved as the run resolves it
+    (:func:`sim.core.inputs.loaded_files`)."""
+    from sim.core.inputs import loaded_files
+
+    return loaded_files(scn, file)
 
 
 def complete_params(registry: Any, name: str, params: dict) -> tuple[dict, str | None]:

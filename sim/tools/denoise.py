@@ -23,6 +23,7 @@ Holds :func:`denoise_main` and what it writes (:func:`write_outputs`: the CSV ta
 from __future__ import annotations
 
 import csv
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -159,6 +160,13 @@ def write_outputs(res: StudyResult, out: Path) -> list[Path]:
     return paths + _plots(res, out)
 
 
+def _size(f: Path) -> int:
+    try:
+        return os.stat(f).st_size
+    except OSError:
+        return 0  # read_record refuses it
+
+
 def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, denoisers: list[str], out: Path) -> int:
     """Run the study (module docstring), print its tables, write ``out`` atomically; returns 0.
 
@@ -172,12 +180,15 @@ def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, d
     from rich.console import Console
 
     from sim.core.atomic import atomic_dir
+    from sim.core.limits import OUTPUT_BYTES, check_free_space
     from sim.core.outdir import check_out_dir
 
     out = Path(out)
-    check_out_dir(out, files)  # before any work
+    check_out_dir(out, files, command="denoise")  # before any work
+    need = OUTPUT_BYTES["denoise"] + sum(_size(f) for f in files)  # its tables grow with the records
+    check_free_space(need, out, out, "--out", "the output", "free some space or choose another --out")
     res = run_study([Path(f) for f in files], column, sample_hz, units, list(denoisers))
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "denoise") as tmp:
         write_outputs(res, tmp)
     console = Console(width=None if sys.stdout.isatty() else 200)
     for t in _tables(res):

@@ -390,16 +390,20 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
         :func:`sim.core.outdir.check_out_dir` refuses.
     """
     from sim.core.atomic import atomic_dir
+    from sim.core.limits import OUTPUT_BYTES, check_free_space
     from sim.core.outdir import check_out_dir
 
     out = Path(out)
-    check_out_dir(out, [file])  # before any work
+    check_out_dir(out, [file], command="fit-gyro")  # before any work
+    check_free_space(
+        OUTPUT_BYTES["fit-gyro"], out, out, "--out", "the output", "free some space or choose another --out"
+    )
     rec = read_record(Path(file), column, sample_hz, units)
     fit = fit_record(rec, float(sample_hz))
     ieee, _ = preset_dicts(fit)
     rt = round_trip(fit, ieee)
     name = preset_name(file, column)
-    with atomic_dir(out) as tmp:  # the presets never without their report and plots
+    with atomic_dir(out, "fit-gyro") as tmp:  # the presets never without their report and plots
         paths = [out / p.relative_to(tmp) for p in write_outputs(fit, tmp, name, rt)]
     tmin, amin = fit.allan.allan_minimum
     tr = fit.allan.terms
