@@ -244,7 +244,8 @@ def _refusal(shown: str | Path, key: str, command: str, name: str | None, w: Wri
     return ScenarioError(
         shown,
         key,
-        f"was written by {w.describe()}; losim {command} replaces only a folder that losim {command} wrote: {fix}",
+        f"was written by {w.describe()}; losim {command} {'adds to' if command == 'sweep' else 'replaces'} "
+        f"only a folder that losim {command} wrote: {fix}",
     )
 
 
@@ -350,6 +351,8 @@ def check_out_dir(
                 "choose a folder outside it",
             )
     for label, f in _inputs(inputs):
+        if not os.path.lexists(f):
+            continue  # a missing input is refused by the command's own check
         if any(loc == p or p in loc.parents for loc in _locations(f)):
             what = f"{f} ({label})" if label else f"the input {f}"
             raise ScenarioError(

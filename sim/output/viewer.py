@@ -432,6 +432,7 @@ def view(
         viewer that stopped by itself with an error, with its reason.
     """
     path = Path(path)
+    check_recording(path, read=False)  # a missing file first, then the display, then the whole file
     if not web and (why := display_problem()) is not None:
         raise ViewerError(f"{why}; --web serves the web viewer on 127.0.0.1 instead")
     check_recording(path)

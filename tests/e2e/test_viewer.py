@@ -200,14 +200,39 @@ def test_web_server_serves_and_stops(rrd: Path, tmp_path: Path, server_log: Path
 
 
 def test_native_view_runs_binary_on_file(rrd: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The binary gets the file, as an absolute path; its failure is one line with its
+    reason (its log is not shown)."""
+    from sim.output.viewer import ViewerError
+
     record = tmp_path / "args.txt"
     fake = tmp_path / "fake-rerun"
-    fake.write_text(f'#!/bin/sh\necho "$CI" "$@" > {record}\nexit 3\n')
+    fake.write_text(
+        f'#!/bin/sh\necho "$CI" "$@" > {record}\necho "INFO noise" >&2\n'
+        'echo "Error: winit EventLoopError: os error at /x/src/mod.rs:788: Failed to open connection" >&2\nexit 3\n'
+    )
     fake.chmod(0o755)
     monkeypatch.setenv("RERUN_CLI_PATH", str(fake))
+    monkeypatch.setenv("DISPLAY", ":99")
     monkeypatch.delenv("CI", raising=False)
-    assert view(rrd) == 3
+    with pytest.raises(
+        ViewerError, match=r"^the rerun viewer stopped with exit code 3: winit EventLoopError: Failed to"
+    ):
+        view(rrd)
     assert record.read_text().split() == ["1", str(rrd), "--bind", "127.0.0.1"]
+    tricky = tmp_path / "--version"  # a recording named like an option stays a file
+    tricky.write_bytes(rrd.read_bytes())
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ViewerError):
+        view(Path("--version"))
+    arg = record.read_text().split()[1]
+    assert Path(arg).is_absolute() and Path(arg).name == "recording.rrd"  # a link to it, named .rrd
+    monkeypatch.delenv("DISPLAY")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_SOCKET", raising=False)
+    record.unlink()
+    with pytest.raises(ViewerError, match="no display .* --web serves the web viewer"):
+        view(rrd)
+    assert not record.exists()  # refused before any viewer started
 
 
 def _children(pid: int) -> list[int]:
@@ -264,6 +289,7 @@ def test_unreadable_recordings_are_refused_before_any_viewer(
     fake.write_text(f"#!/bin/sh\necho started > {record}\n")
     fake.chmod(0o755)
     monkeypatch.setenv("RERUN_CLI_PATH", str(fake))
+    monkeypatch.setenv("DISPLAY", ":99")
     raw = rrd.read_bytes()
     bad = {
         "empty": (b"", "is empty"),
