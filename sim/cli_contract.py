@@ -9,7 +9,7 @@ single command can:
 * an unexpected exception (a bug: every expected failure has its own one line) is ONE line
   naming the exception and the file its full traceback was written to
   (``$TMPDIR/losim-crash-<time>-<pid>.txt``), exit code 3;
-* a write that does not fit (``ENOSPC``, ``EDQUOT``, ``EFBIG``: a disk that filled while the
+* a write that does not fit (``ENOSPC``, ``EDQUOT``, ``EFBIG``, ``EROFS``: a disk that filled while the
   command ran, after its up-front space check) is ONE line naming the folder, exit code 2;
 * Ctrl-C is ``losim: interrupted``, exit code 130; a closed stdout pipe ends quietly
   with 141 (``128 + SIGPIPE``), as a shell pipeline expects.
@@ -100,15 +100,17 @@ def _usage_line(exc: _exc.UsageError) -> str:
     return _one_line(": ".join(p.rstrip(".") if i == len(parts) - 1 else p for i, p in enumerate(parts)))
 
 
-_DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+_DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)  # sim.core.atomic.DISK_FULL
 
 
 def _disk_full_line(exc: OSError) -> str:
     """The one line of a write that did not fit: the file or folder, why, what is left."""
     where = exc.filename or "losim"
-    why = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "the disk quota is used up"}.get(
-        exc.errno or 0, "the file grew past the file-size limit (ulimit -f)"
-    )
+    why = {
+        errno.ENOSPC: "no space left on the device",
+        errno.EDQUOT: "the disk quota is used up",
+        errno.EROFS: "the file system became read-only",
+    }.get(exc.errno or 0, "the file grew past the file-size limit (ulimit -f)")
     return _one_line(
         f"losim: {where}: {why} while writing the output; nothing half-written is left (an output "
         "folder keeps its previous content, a sweep the points already stored): free some space, or "

@@ -24,7 +24,7 @@ Where ``renameat2`` is missing (not Linux, or a file system without it) the swap
 back to two renames (``DIR`` to ``<tmp>.old``, ``<tmp>`` to ``DIR``), with a short window
 in which ``DIR`` is missing.
 
-A write that does not fit (``ENOSPC``, ``EDQUOT``, ``EFBIG``: :data:`DISK_FULL`) removes the
+A write that does not fit (``ENOSPC``, ``EDQUOT``, ``EFBIG``, ``EROFS``: :data:`DISK_FULL`) removes the
 temporary folder like any error and is raised again as an ``OSError`` naming ``DIR``.
 
 Leftovers of killed writers (temporary folders, old folders, lock files) are removed by the
@@ -52,7 +52,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from sim.core.lifecycle import fault_point
-from sim.core.outdir import MARKER, check_replaceable, marker_text
+from sim.core.outdir import MARKER, TMP_TAG, check_replaceable, marker_text
 
 __all__ = [
     "DISK_FULL",
@@ -65,10 +65,9 @@ __all__ = [
     "short_stem",
 ]
 
-#: Tag in the names of the hidden temporary entries beside an output folder.
-TMP_TAG = ".losim-tmp."
-#: The errors of a write that did not fit: no space, no quota left, a file-size limit.
-DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+#: The errors of a write that the file system refused while the command ran: no space, no
+#: quota left, a file-size limit, a file system that became read-only.
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)
 
 _AT_FDCWD = -100
 _RENAME_NOREPLACE = 1

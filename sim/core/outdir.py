@@ -54,7 +54,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from models.base.errors import ScenarioError
-from sim.core.outpath import path_problem, probe_writable
+from sim.core.outpath import PROBE_TAG, path_problem, probe_writable
 
 __all__ = [
     "COMMANDS",
@@ -65,6 +65,7 @@ __all__ = [
     "check_out_dir",
     "check_replaceable",
     "default_out",
+    "enclosing_output",
     "ensure_output_dir",
     "existing_ancestor",
     "marker_text",
@@ -96,6 +97,8 @@ _LEGACY = (
     (("denoise.json",), "denoise"),
 )
 _MARKER_BYTES = 65536
+#: Tag of the hidden temporary entries beside an output folder (``sim.core.atomic``).
+TMP_TAG = ".losim-tmp."
 
 
 def safe_component(name: str, limit: int = NAME_LIMIT) -> str:
@@ -287,6 +290,16 @@ def check_replaceable(out: str | Path, command: str, key: str = "", name: str | 
         raise _refusal(shown, key, command, name, w)
 
 
+def enclosing_output(path: str | Path) -> tuple[Path, Writer] | None:
+    """The nearest folder above ``path`` (symbolic links resolved) that losim wrote, and who
+    wrote it; None if there is none."""
+    for a in Path(os.path.realpath(path)).parents:
+        w = read_marker(a)
+        if w is not None:
+            return a, w
+    return None
+
+
 def _inputs(inputs: Iterable[str | Path | tuple[str, str | Path]]) -> list[tuple[str, Path]]:
     out = []
     for item in inputs:
@@ -341,15 +354,17 @@ def check_out_dir(
     if len(os.fsencode(str(p))) >= 4000:
         raise ScenarioError(shown, key, "the path is too long")
     check_replaceable(out, command, key, name)
-    for a in p.parents:
-        w = read_marker(a)
-        if w is not None:
-            raise ScenarioError(
-                shown,
-                key,
-                f"is inside {a}, a folder written by {w.describe()} (replaced whole, or a sweep's): "
-                "choose a folder outside it",
-            )
+    if (enc := enclosing_output(p)) is not None:
+        raise ScenarioError(
+            shown,
+            key,
+            f"is inside {enc[0]}, a folder written by {enc[1].describe()} (replaced whole, or a sweep's): "
+            "choose a folder outside it",
+        )
+    if TMP_TAG in p.name or p.name.startswith(PROBE_TAG):
+        raise ScenarioError(
+            shown, key, "is named like losim's hidden temporary folders, which are removed: choose another"
+        )
     for label, f in _inputs(inputs):
         if not os.path.lexists(f):
             continue  # a missing input is refused by the command's own check

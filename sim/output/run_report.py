@@ -42,11 +42,11 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     from sim.core.scenario import load_scenario
 
     scn = load_scenario(path, sets)
-    # before the design and the run: the folder, the files it must not hold, the disk space
+    # before the design and the run: the folder and the files it must not hold
     out = resolve_out(out, scenario_inputs(path, sets, scn), lambda: scn.name, command="run")
-    check_disk(scn, Path(out), path)
     resolved = api.resolve(path, sets)
-    check_run_command(resolved, n_seeds)  # the simulation checks it too
+    check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
+    check_disk(resolved, Path(out))  # before the run, not after it
     with RunProgress("run", resolved.scenario.control_hz) as progress:
         run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress)
     scn = run.scenario

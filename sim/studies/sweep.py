@@ -53,7 +53,8 @@ from models.base.schema import StrictModel, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
 from sim.core.limits import OUTPUT_BYTES, SWEEP_POINT_BYTES, check_free_space, estimate_run_bytes
-from sim.core.outdir import check_out_dir, ensure_output_dir, existing_ancestor
+from sim.core.outdir import check_out_dir, enclosing_output, ensure_output_dir, existing_ancestor
+from sim.core.outpath import path_problem, probe_writable
 from sim.core.trace import AXES
 from sim.studies.executors import LocalPool, RayTasks, check_memory
 from sim.studies.sweep_identity import canonical_json, code_fingerprint, identity_id, point_identity, summary
@@ -333,12 +334,19 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
 
 
 def _check_writable(sweep: Path, out: Path, store: Path) -> None:
-    """Refuse up front a store that cannot be written (the output folder: check_out_dir)."""
+    """Refuse up front a store that cannot be written (tried with a probe, as the output
+    folder by check_out_dir), or that lies in a folder another command wrote (which that
+    command replaces whole, store and all)."""
     p = existing_ancestor(store.parent)
     if not p.is_dir():
         raise ScenarioError(sweep, "store", f"{p} is not a folder")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise ScenarioError(sweep, "store", f"cannot write in {p}")
+    if (why := path_problem(store.parent) or probe_writable(p)) is not None:
+        raise ScenarioError(sweep, "store", f"cannot be written: {why}")
+    enc = enclosing_output(store)
+    if enc is not None and enc[1].command != "sweep":
+        raise ScenarioError(
+            sweep, "store", f"{store} is inside {enc[0]}, written by {enc[1].describe()}, which replaces it whole"
+        )
     if store.exists() and not os.access(store, os.R_OK | os.W_OK):
         raise ScenarioError(sweep, "store", f"cannot read and write {store}")
 

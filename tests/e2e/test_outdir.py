@@ -210,8 +210,11 @@ def test_a_folder_another_command_wrote_is_never_replaced(cwd: Path) -> None:
     ]
     for args, why in cases:
         _one_line_2(_losim(*args), why, "choose another --out, or delete that folder")
+    stored = _sweep_file(cwd, "sw4")  # a store inside a run's folder would go with it
+    stored.write_text(stored.read_text() + "store: out/other/points.jsonl\n")
+    _one_line_2(_losim("sweep", str(stored), "--out", "sw4"), "store: ", "written by losim run")
     assert {n: (cwd / "out" / "swp" / n).read_bytes() for n in os.listdir(cwd / "out" / "swp")} == before
-    assert sorted(os.listdir(cwd / "out")) == ["other", "swp", "x-compare"]
+    assert sorted(os.listdir(cwd / "out")) == ["other", "swp", "x-compare"] and not (cwd / "sw4").exists()
     assert sorted(os.listdir(cwd / "out" / "other")) == [MARKER, "metrics.json"]
 
 

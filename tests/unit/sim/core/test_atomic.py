@@ -106,7 +106,8 @@ def test_a_folder_is_replaced_only_by_the_command_that_wrote_it(tmp_path: Path) 
         for other in COMMANDS:
             if other == writer:
                 continue
-            why = "sweep 's1'" if writer == "sweep" else f"written by losim {writer}; losim {other} replaces only"
+            verb = "adds to" if other == "sweep" else "replaces"
+            why = "sweep 's1'" if writer == "sweep" else f"written by losim {writer}; losim {other} {verb} only"
             with pytest.raises(ScenarioError, match=why):
                 check_out_dir(out, command=other, name="s1" if other == "sweep" else None)
             if other != "sweep":
