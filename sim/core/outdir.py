@@ -228,11 +228,6 @@ def resolve_out(
     return dest
 
 
-def _is_empty(folder: Path) -> bool:
-    with os.scandir(folder) as it:
-        return next(it, None) is None
-
-
 def _refusal(shown: str | Path, key: str, command: str, name: str | None, w: Writer) -> ScenarioError:
     fix = "choose another --out, or delete that folder first"
     if w.command == "sweep":
@@ -256,7 +251,7 @@ def check_replaceable(out: str | Path, command: str, key: str = "", name: str | 
     """Refuse a folder ``command`` must not replace or add to (:class:`ScenarioError`): a
     non-folder or a mount point, ``/``, the current folder or a parent of it, a non-empty
     folder without :data:`MARKER`, a folder another command (or another sweep than ``name``)
-    wrote.  A missing folder is fine."""
+    wrote.  A missing folder, an empty one, or one holding nothing but the marker is fine."""
     shown = out
     p = Path(os.path.realpath(out))
     cwd = Path(os.path.realpath(os.getcwd()))
@@ -275,16 +270,17 @@ def check_replaceable(out: str | Path, command: str, key: str = "", name: str | 
         )
     w = read_marker(p)
     try:
-        if w is None and not _is_empty(p):
-            raise ScenarioError(
-                shown,
-                key,
-                f"is a folder that losim did not write (no {MARKER} in it) and is not empty; losim replaces "
-                "its output folder whole: choose a new or empty folder, or remove this one",
-            )
+        rest = [n for n in os.listdir(p) if n != MARKER]
     except OSError as exc:
         raise ScenarioError(shown, key, f"cannot be read ({exc.strerror})") from None
-    if w is None or w.command == "":
+    if w is None and rest:
+        raise ScenarioError(
+            shown,
+            key,
+            f"is a folder that losim did not write (no {MARKER} in it) and is not empty; losim replaces "
+            "its output folder whole: choose a new or empty folder, or remove this one",
+        )
+    if w is None or w.command == "" or not rest:  # nothing in it to lose
         return
     if w.command != command or (command == "sweep" and None not in (w.name, name) and w.name != name):
         raise _refusal(shown, key, command, name, w)

@@ -17,8 +17,8 @@ The recording is given to the binary as an absolute path (:func:`path_arg`), so 
 ``--version`` is a file, never an option.  The native viewer needs a display: without one
 (no ``DISPLAY``, ``WAYLAND_DISPLAY`` or ``WAYLAND_SOCKET`` on Linux) :func:`view` refuses at
 once (:class:`ViewerError`, suggesting ``--web``).  The binary's own log goes to an anonymous
-temporary file, not to the terminal; when the viewer stops with an error, its ``Error:``
-line becomes the one line of :class:`ViewerError`.
+temporary file, not to the terminal (unless ``RUST_LOG`` asks for it); when the viewer stops
+with an error, its ``Error:`` line becomes the one line of :class:`ViewerError`.
 
 Analytics
 ---------
@@ -436,9 +436,13 @@ def view(
     if not web and (why := display_problem()) is not None:
         raise ViewerError(f"{why}; --web serves the web viewer on 127.0.0.1 instead")
     check_recording(path)
-    with tempfile.TemporaryFile() as log, _rrd_name(path) as path:  # the binary's log: read only when it fails
+    # the binary's log goes to a temporary file, read only when it fails; to the terminal
+    # when the user asked for it (RUST_LOG set to anything but off)
+    shown = os.environ.get("RUST_LOG", "off") != "off"
+    with tempfile.TemporaryFile() as log, _rrd_name(path) as path:
+        out = None if shown else log
         if web:
-            proc, url = start_web_server(path, web_port, grpc_port, stdout=log, stderr=log)
+            proc, url = start_web_server(path, web_port, grpc_port, stdout=out, stderr=out)
             print(f"rerun web viewer: {url}", flush=True)
             print("press Ctrl-C to stop", file=sys.stderr, flush=True)
         else:
@@ -446,8 +450,8 @@ def view(
                 [str(rerun_binary()), path_arg(path), "--bind", "127.0.0.1"],
                 env=child_env(),
                 stdin=subprocess.DEVNULL,
-                stdout=log,
-                stderr=log,
+                stdout=out,
+                stderr=out,
                 start_new_session=True,
                 **popen_kwargs(),
             )

@@ -140,6 +140,7 @@ def test_view_passes_its_file_safely_and_fails_in_one_line(cwd: Path, monkeypatc
     fake.write_text(f'#!/bin/sh\necho "$@" > {args}\necho "INFO log line" >&2\necho "Error: no X server" >&2\nexit 1\n')
     fake.chmod(0o755)
     monkeypatch.setenv("RERUN_CLI_PATH", str(fake))
+    monkeypatch.delenv("RUST_LOG", raising=False)  # its log is captured, not shown
     for var in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"):
         monkeypatch.delenv(var, raising=False)
     _one_line_2(_losim("view", "--", "--version"), "view: no display", "--web serves the web viewer")

@@ -197,7 +197,7 @@ def test_an_output_folder_that_cannot_be_written_is_refused_first(tmp_path: Path
     (tmp_path / "file").write_text("x")
     r = _sweep_cli([str(sw), "--out", str(tmp_path / "file" / "out")])
     dest, anc = tmp_path / "file" / "out", tmp_path / "file"
-    assert r.exit_code == 2 and r.stderr.strip() == f"losim: {dest}: --out: {anc} is a file, not a folder"
+    assert r.exit_code == 2 and r.stderr.strip() == f"losim: {dest}: --out: cannot be written: {anc} is a file, not a folder"
     assert (tmp_path / "file").read_text() == "x"
 
 

@@ -212,6 +212,7 @@ def test_native_view_runs_binary_on_file(rrd: Path, tmp_path: Path, monkeypatch:
     )
     fake.chmod(0o755)
     monkeypatch.setenv("RERUN_CLI_PATH", str(fake))
+    monkeypatch.delenv("RUST_LOG", raising=False)  # its log is captured, not shown
     monkeypatch.setenv("DISPLAY", ":99")
     monkeypatch.delenv("CI", raising=False)
     with pytest.raises(
