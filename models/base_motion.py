@@ -146,7 +146,9 @@ def base_motion(
     for i, s in enumerate(br.sines):
         check_sine(s.frequency_hz, f"{_KEY}.base_rate.sines.{i}")
         ax = ANG_AXES.index(s.axis)
-        rate[:, ax] += (s.amplitude_dps * _DEG) * np.sin(2 * math.pi * s.frequency_hz * t + s.phase_deg * _DEG)
+        rate[:, ax] += (s.amplitude_dps * _DEG) * np.sin(
+            2 * math.pi * s.frequency_hz * t + s.phase_deg * _DEG
+        )
     for i, s in enumerate(lv.sines):
         check_sine(s.frequency_hz, f"{_KEY}.linear_vibration.sines.{i}")
         ax = LIN_AXES.index(s.axis)
@@ -164,10 +166,14 @@ def base_motion(
         check_band(c, f"{_KEY}.linear_vibration.random.{i}")
         j = counts[c.axis] = counts.get(c.axis, -1) + 1
         name = f"disturbance.linear.random.{c.axis}.{j}"
-        vel[:, LIN_AXES.index(c.axis)] += synthesize(c, STANDARD_GRAVITY**2, True, seeds, name, n_ticks, fs)
+        vel[:, LIN_AXES.index(c.axis)] += synthesize(
+            c, STANDARD_GRAVITY**2, True, seeds, name, n_ticks, fs
+        )
 
     if br.profile_csv is not None:
-        prof = profile_rates(br.profile_csv, Path(scenario_dir), scenario_file, f"{_KEY}.base_rate.profile_csv", t)
+        prof = profile_rates(
+            br.profile_csv, Path(scenario_dir), scenario_file, f"{_KEY}.base_rate.profile_csv", t
+        )
         for axis, r in prof.items():
             rate[:, ANG_AXES.index(axis)] += r
 
