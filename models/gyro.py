@@ -26,7 +26,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from models import noise
 from models.base.errors import ScenarioError, excerpt
 from models.base.schema import NonNeg, Pos, StrictModel, error_message
-from models.base.yamlio import read_yaml
+from models.base.yamlio import is_file, read_yaml_cached
 
 __all__ = [
     "AXES",
@@ -271,10 +271,10 @@ def resolve_gyro(cfg: GyroConfig, file: str | Path | None = None) -> GyroConfig:
     if name is None:
         return cfg
     path = PRESET_DIR / f"{name}.yaml"
-    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name) or name not in list_presets():
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name) or not is_file(path):
         known = ", ".join(list_presets())
         raise ScenarioError(file, "gyro.preset", f"unknown preset {excerpt(name)}; known: {known}")
-    data = read_yaml(path) or {}
+    data = read_yaml_cached(path) or {}
     if not isinstance(data, dict) or "preset" in data:
         raise ScenarioError(path, "", "a gyro preset is a mapping of GyroConfig keys, no 'preset'")
     try:

@@ -17,6 +17,7 @@ temperature of the measurement.  Conversions used by the presets:
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ from pydantic import Field, ValidationError
 
 from models.base.errors import ScenarioError, excerpt
 from models.base.schema import NonNeg, Pos, StrictModel, error_message
-from models.base.yamlio import read_yaml
+from models.base.yamlio import is_file, read_yaml_cached
 
 __all__ = ["MotorConfig", "REQUIRED_FIELDS", "resolve_motor", "list_motor_presets"]
 
@@ -76,15 +77,15 @@ def list_motor_presets() -> list[str]:
 
 
 def _load_preset(name: str, key: str, file: str | Path | None) -> dict[str, Any]:
-    known = list_motor_presets()
-    if name not in known:
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name) or not is_file(_PRESET_DIR / f"{name}.yaml"):
+        known = list_motor_presets()
         raise ScenarioError(
             file,
             f"{key}.preset",
             f"unknown motor preset {excerpt(name)}; known presets: {', '.join(known) or '(none)'}",
         )
     path = _PRESET_DIR / f"{name}.yaml"
-    data = read_yaml(path)
+    data = read_yaml_cached(path)
     if not isinstance(data, dict):
         raise ScenarioError(path, "", "a motor preset must be a mapping of MotorConfig keys")
     if "preset" in data:

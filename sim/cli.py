@@ -298,6 +298,28 @@ def compare(
     raise typer.Exit(code)
 
 
+def _sweep_progress(console):
+    """The sweep's progress lines: every point run; the checks of the points and their
+    resolution (gain designs) once they take more than 2 s, every 2 s and at their end."""
+    import time
+
+    t0: dict[str, float] = {}
+    last: dict[str, float] = {}
+    words = {"checked": "points checked", "resolved": "loops resolved (gain designs, base motions)"}
+
+    def show(stage: str, k: int, n: int) -> None:
+        if stage == "done":
+            console.print(f"point {k}/{n} done")
+            return
+        now = time.monotonic()
+        start = t0.setdefault(stage, now)
+        if now - start > 2.0 and (now - last.get(stage, start) > 2.0 or k == n):
+            last[stage] = now
+            console.print(f"{k}/{n} {words[stage]}")
+
+    return show
+
+
 @app.command()
 def sweep(
     sweep_file: Path,
@@ -313,7 +335,6 @@ def sweep(
     from rich.console import Console
 
     from sim.core.outdir import resolve_out
-    from sim.output.sweep_report import best_heatmap, summary_table
     from sim.studies.sweep import load_sweep, run_sweep
 
     _check_executor(executor, address)
@@ -327,11 +348,13 @@ def sweep(
             executor,
             address,
             workers,
-            progress=lambda k, n: console.print(f"point {k}/{n} done"),
+            progress=_sweep_progress(console),
             fresh=fresh,
         )
     except ScenarioError as exc:
         _fail(exc.one_line())
+    from sim.output.sweep_report import best_heatmap, summary_table  # matplotlib: only once there are results
+
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import typer
 
+from sim.core.limits import MAX_SEEDS
+
 __all__ = [
     "MAX_SEEDS",
     "MAX_WORKERS",
@@ -25,7 +27,6 @@ __all__ = [
 
 #: Caps on the command line's counts (docs/errors.md, "Limits"): a batch is one MuJoCo
 #: Batch in one process, a sweep's pool one process per worker on this machine.
-MAX_SEEDS = 10_000
 MAX_WORKERS = 64
 MAX_REPEATS = 1_000
 

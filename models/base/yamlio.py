@@ -49,7 +49,17 @@ from yaml.events import (
 
 from models.base.errors import ScenarioError, excerpt
 
-__all__ = ["MAX_BYTES", "MAX_NODES", "MAX_DEPTH", "load_yaml", "read_yaml", "dump_value", "dump_yaml", "is_file"]
+__all__ = [
+    "MAX_BYTES",
+    "MAX_NODES",
+    "MAX_DEPTH",
+    "load_yaml",
+    "read_yaml",
+    "read_yaml_cached",
+    "dump_value",
+    "dump_yaml",
+    "is_file",
+]
 
 #: Largest YAML file read, bytes (a scenario is a few kB).
 MAX_BYTES = 1_000_000
@@ -288,6 +298,28 @@ def read_yaml(path: str | Path, key: str = "") -> Any:
     if len(data) > MAX_BYTES:
         raise _too_big(path, key, None)
     return load_yaml(data, path, key)
+
+
+#: Parsed files of :func:`read_yaml_cached`, by path: (stat signature, data).
+_CACHE: dict[str, tuple[tuple[int, int, int, int], Any]] = {}
+
+
+def read_yaml_cached(path: str | Path, key: str = "") -> Any:
+    """:func:`read_yaml` of a file read again and again (the gyro and motor presets, once per
+    validation of each point of a sweep): the parsed data is kept while the file's
+    ``(device, inode, size, mtime_ns)`` stay the same (an edited preset is read anew).  The
+    data returned is the cached object itself, shared by every caller: read it, never change
+    it (copy what is to be changed)."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except (OSError, ValueError):
+        return read_yaml(path, key)  # the same error as an uncached read
+    sig = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+    hit = _CACHE.get(str(path))
+    if hit is None or hit[0] != sig:
+        hit = _CACHE[str(path)] = (sig, read_yaml(path, key))
+    return hit[1]
 
 
 def _too_big(file: str | Path | None, key: str, size: int | None) -> ScenarioError:

@@ -28,6 +28,7 @@ from pathlib import Path
 from models.base.errors import ScenarioError
 
 __all__ = [
+    "MAX_SEEDS",
     "MAX_TICKS",
     "MAX_LATENCY_TICKS",
     "MEMORY_FRACTION",
@@ -41,6 +42,9 @@ __all__ = [
     "check_disk",
 ]
 
+#: Runs of one batch (``--seeds`` of run and compare, a sweep's ``seeds``, ``bench
+#: --batch-runs``): one batch is one MuJoCo ``Batch`` in one process.
+MAX_SEEDS = 10_000
 #: Ticks of a run (and of the gyro's start-up calibration), at most: 2^40 (35 years at 1 kHz).
 MAX_TICKS = 2**40
 #: Gyro latency in control ticks (``gyro.latency_s * control_hz``), at most.

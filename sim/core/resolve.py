@@ -47,7 +47,7 @@ from sim.core import kernel
 from sim.core.limits import check_latency
 from sim.core.scenario import Scenario
 
-__all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
+__all__ = ["Resolved", "resolve", "check_spec", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
 
 SENSOR_OFFSETS: dict[str, int] = {}
 _o = 0
@@ -229,13 +229,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     design = design and ctl.closed_loop is not None
     if design:
         spec = ctl.closed_loop
-        if spec.natural_hz > scn.control_hz / 10:
-            raise ScenarioError(
-                file,
-                "controller.closed_loop.natural_hz",
-                f"{spec.natural_hz:g} Hz needs control_hz >= {10 * spec.natural_hz:g} "
-                f"(10x the loop frequency); control_hz is {scn.control_hz:g}",
-            )
+        check_spec(scn, gyro, file)
         for i, axis in enumerate(AXES):
             with _linear_model(file, "controller.closed_loop", axis):
                 kp[i], ki[i] = design_pi(loop_of(i, axis, blocks), spec)
@@ -257,6 +251,22 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
     out.__dict__["model"] = model  # compiled once, above
     return out
+
+
+def check_spec(scn: Scenario, gyro: GyroConfig, file: Path | None) -> None:
+    """The checks of :func:`resolve` that need no linear model (microseconds, so that a sweep
+    runs them for every point before any design): the gyro latency's cap
+    (:func:`sim.core.limits.check_latency`; ``gyro`` merged with its preset) and, for a
+    ``controller.closed_loop`` spec, its loop frequency at most a tenth of ``control_hz``."""
+    check_latency(scn, gyro.latency_s, file)
+    spec = scn.controller.closed_loop
+    if spec is not None and spec.natural_hz > scn.control_hz / 10:
+        raise ScenarioError(
+            file,
+            "controller.closed_loop.natural_hz",
+            f"{spec.natural_hz:g} Hz needs control_hz >= {10 * spec.natural_hz:g} "
+            f"(10x the loop frequency); control_hz is {scn.control_hz:g}",
+        )
 
 
 def pin_gains(resolved: Resolved, gains_from: Resolved) -> Resolved:

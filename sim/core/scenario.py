@@ -15,6 +15,7 @@ Units are in key names (docs/conventions.md §1); SI inside.
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -25,11 +26,12 @@ from filters.registry import DenoiserConfig
 from models.base.errors import ScenarioError
 from models.base.schema import NonNeg, Pos, StrictModel, base_message, input_text
 from models.base.ticks import run_ticks
-from models.base.yamlio import is_file, load_yaml, read_yaml
+from models.base.yamlio import is_file, read_yaml, read_yaml_cached
 from models.disturbance import DisturbanceConfig
 from models.gimbal import GimbalConfig
 from models.gyro import GyroConfig
 from models.motor import MotorConfig
+from sim.core.overrides import parse_set
 from sim.core.scenario_checks import check_scenario
 
 __all__ = [
@@ -38,6 +40,9 @@ __all__ = [
     "load_scenario",
     "apply_overrides",
     "apply_values",
+    "overridden",
+    "complete_partial_noise",
+    "validate",
     "parse_set",
     "scenario_variant",
 ]
@@ -247,25 +252,6 @@ def _from_preset(cfg: GyroConfig, key: str) -> str:
 
 
 # ----------------------------------------------------------------------------- loading
-def parse_set(item: str, file: str | Path | None = None) -> tuple[list[str], Any]:
-    """Split ``a.b.c=value`` into the key path and the value, read by the strict YAML rules
-    (:mod:`models.base.yamlio`; an empty value is the empty string).
-
-    ``file`` (the scenario being overridden) is only used to name it in the error.
-    """
-    if "=" not in item:
-        raise ScenarioError(file, item, "--set takes KEY=VALUE (e.g. --set gyro.bias_dps=[0.1,0])")
-    key, raw = item.split("=", 1)
-    key = key.strip()
-    if not key or any(not p for p in key.split(".")):
-        raise ScenarioError(file, key, "empty key in --set (KEY=VALUE, KEY dotted like gyro.noise.model)")
-    try:
-        value = load_yaml(raw, file, key) if raw.strip() else ""
-    except ScenarioError as exc:
-        raise ScenarioError(file, exc.key, f"--set value: {exc.message}") from None
-    return key.split("."), value
-
-
 def apply_overrides(data: dict, sets: list[str], file: str | Path | None = None) -> dict:
     """Return a copy of ``data`` with every ``--set`` applied (dicts created as needed,
     list elements addressed by index)."""
@@ -404,29 +390,37 @@ def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:
         data = {}
     if not isinstance(data, dict):
         raise ScenarioError(path, "", "a scenario must be a YAML mapping of keys")
-    data = apply_overrides(data, sets or [], path)
-    _complete_partial_noise(data)
-    scn = validate(data, path)
-    return scn
+    return validate(overridden(data, [parse_set(item, path) for item in sets or []], path), path)
 
 
-def _complete_partial_noise(data: dict) -> None:
+def overridden(data: dict, changes: list[tuple[list[str], Any]], file: str | Path | None = None) -> dict:
+    """A copy of a scenario mapping with the parsed overrides (:func:`parse_set`) applied and
+    a partial ``gyro.noise`` completed from the preset: what :func:`load_scenario` validates
+    (``sim.studies.sweep_plan`` builds a sweep's points with it, reading the file once)."""
+    out = apply_values(data, changes, file)
+    complete_partial_noise(out)
+    return out
+
+
+def complete_partial_noise(data: dict) -> None:
     """Let ``--set gyro.noise.<term>=...`` adjust a preset's noise description.
 
     A ``gyro.noise`` mapping without ``model`` (only some terms, e.g. from a ``--set``)
     beside a ``gyro.preset`` is completed with the preset's noise; the terms given win.
     Anything else is left to validation (which refuses a noise without ``model``).
     """
-    from models.gyro import PRESET_DIR, list_presets
+    from models.gyro import PRESET_DIR
 
     g = data.get("gyro")
     if not isinstance(g, dict) or not isinstance(g.get("noise"), dict) or "model" in g["noise"]:
         return
     name = g.get("preset")
-    if not isinstance(name, str) or name not in list_presets():
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
         return
     f = PRESET_DIR / f"{name}.yaml"
-    pre = read_yaml(f)
+    if not is_file(f):
+        return
+    pre = read_yaml_cached(f)
     pre = pre.get("noise") if isinstance(pre, dict) else None
     if isinstance(pre, dict):
         g["noise"] = {**pre, **g["noise"]}

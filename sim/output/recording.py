@@ -60,7 +60,6 @@ _FIELDS_N3 = ("base_rate_dps", "base_pos_m", "payload_pos_m")
 _FIELDS_N4 = ("base_quat_wxyz", "yoke_quat_wxyz", "payload_quat_wxyz")
 
 
-
 def _check_trace(key: str, trace: RunTrace) -> int:
     """Validate the array shapes of ``trace`` and return its number of ticks."""
     t = np.asarray(trace.time_s)

@@ -172,7 +172,23 @@ def denoiser_key(spec: str) -> str:
     return canonical_json([name, complete_params(REGISTRY, name, params)[0]])
 
 
-def point_identity(scn: Scenario, file: Path, n_seeds: int, code: dict, digests: dict | None = None) -> dict:
+def memoized(memo: dict | None, tag: str, obj: Any, fn: Any) -> Any:
+    """``fn()``, kept in ``memo`` for the object ``obj`` (by identity; the entry holds
+    ``obj``, so its id is not reused while it is there): the points of one sweep share the
+    sections that do not change between them (``sim.studies.sweep_plan``), so what is
+    derived from one section is derived once.  ``memo`` None: ``fn()``."""
+    if memo is None:
+        return fn()
+    key = (tag, id(obj))
+    hit = memo.get(key)
+    if hit is None or hit[0] is not obj:
+        hit = memo[key] = (obj, fn())
+    return hit[1]
+
+
+def point_identity(
+    scn: Scenario, file: Path, n_seeds: int, code: dict, digests: dict | None = None, memo: dict | None = None
+) -> dict:
     """The identity document of one point (see the module docstring).
 
     Parameters
@@ -187,6 +203,9 @@ def point_identity(scn: Scenario, file: Path, n_seeds: int, code: dict, digests:
         :func:`code_fingerprint` of this sweep.
     digests : dict, optional
         A cache of file digests by path, shared by the points of one sweep.
+    memo : dict, optional
+        A cache of what is derived from one section object (:func:`memoized`), shared by
+        the points of one sweep.
 
     Raises
     ------
@@ -200,11 +219,18 @@ def point_identity(scn: Scenario, file: Path, n_seeds: int, code: dict, digests:
 
     file = Path(file)
     doc = scn.model_dump(mode="json")
-    doc["gyro"] = resolve_gyro(scn.gyro, file).model_dump(mode="json")
+    doc["gyro"] = memoized(memo, "gyro", scn.gyro, lambda: resolve_gyro(scn.gyro, file).model_dump(mode="json"))
     for axis in ("azimuth", "elevation"):
-        doc["motor"][axis] = resolve_motor(getattr(scn.motor, axis), f"motor.{axis}", file).model_dump(mode="json")
+        cfg = getattr(scn.motor, axis)
+        doc["motor"][axis] = memoized(
+            memo,
+            f"motor.{axis}",
+            cfg,
+            lambda cfg=cfg, axis=axis: resolve_motor(cfg, f"motor.{axis}", file).model_dump(mode="json"),
+        )
     plugins = {}
-    params, origin = complete_params(REGISTRY, scn.denoiser.name, scn.denoiser.params)
+    den = scn.denoiser
+    params, origin = memoized(memo, "denoiser", den, lambda: complete_params(REGISTRY, den.name, den.params))
     doc["denoiser"] = {"name": scn.denoiser.name, "params": params}
     if origin:
         plugins[f"denoiser.{scn.denoiser.name}"] = origin

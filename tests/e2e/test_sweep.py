@@ -168,7 +168,7 @@ NZ = "controller.closed_loop.natural_hz"
         ({NZ: [15]}, None, {"scenario": "nope.yaml"}, "scenario: no such scenario file"),
         ({"seed": list(range(200)), "duration_s": [2 + i for i in range(60)]}, None, {}, "more than the limit"),
         ({"gyro.preset": ["adis16405", "nope"]}, None, {}, "grid.gyro.preset: value nope: unknown preset 'nope'"),
-        ({NZ: [15]}, None, {"seeds": 0}, "seeds: Input should be greater than or equal to 1"),
+        ({NZ: [15]}, None, {"seeds": 0}, "seeds: must be 1 to 10000 (got 0)"),
         ({}, None, {}, "grid: needs at least one key"),
     ],
 )
