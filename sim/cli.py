@@ -74,6 +74,13 @@ def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> lis
         fail(str(exc))
     if not specs:
         fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
+    if command == "compare":  # before the registry (and its libraries) is loaded
+        from sim.studies.compare_configs import check_count
+
+        try:
+            check_count(len(specs), command, option, "denoisers")
+        except ScenarioError as exc:
+            _fail(exc.one_line())
     seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
         try:
@@ -214,27 +221,19 @@ def bench(
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
-    from sim.tools.bench import run_batch_bench, run_bench
+    from sim.tools import bench as tb
 
     specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers") if batch_runs > 0 else []
     try:
-        run_bench(scenario, duration_s, repeats)
+        # every loop resolved (every option checked) before the first timing
+        builds = tb.prepare_bench(
+            scenario, duration_s, batch_scenario, batch_duration_s, specs, batch_runs, denoiser_costs
+        )
+        tb.run_bench(scenario, duration_s, repeats, builds["single"])
         if batch_runs > 0:
-            run_batch_bench(batch_scenario, batch_duration_s, specs, batch_runs)
+            tb.run_batch_bench(batch_scenario, batch_duration_s, specs, batch_runs, builds["batch"])
         if denoiser_costs:
-            from sim.tools.bench import denoiser_costs as costs
-
-            costs(
-                batch_scenario,
-                [
-                    "lowpass",
-                    "notch:frequency_hz=150:width_hz=30",
-                    "kalman-ar2:from_gyro=true",
-                    "kalman-ar2:from_gyro=true:steady_state=false",
-                    "kalman-colored:from_plant=true",
-                    "wavelet-causal",
-                ],
-            )
+            tb.denoiser_costs(batch_scenario, list(tb.COSTS), builds=builds["costs"])
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
 
@@ -250,14 +249,15 @@ def main() -> None:
 def compare(
     scenario: Path,
     denoisers: Annotated[
-        str,
+        str | None,
         typer.Option(
             "--denoisers",
-            help="Comma-separated denoisers; name:param=value:param=value sets parameters, a value is YAML: "
+            help="Comma-separated denoisers (default none,lowpass; not with --configs); "
+            "name:param=value:param=value sets parameters, a value is YAML: "
             "lists and mappings as they are (wavelet-causal:thresholds_dps=[0.1,0.05]), a string holding : or , "
             "quoted.",
         ),
-    ] = "none,lowpass",
+    ] = None,
     seeds: Annotated[
         int, typer.Option("--seeds", min=2, max=opts.MAX_SEEDS, help="Seeds per denoiser (common random numbers).")
     ] = 8,
@@ -284,14 +284,25 @@ def compare(
     ] = None,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
-    from sim.output.compare_report import compare_main
-
     _check_executor(executor, address)
     if seeds_per_task is not None and executor != "ray":
         _fail("--seeds-per-task: batches of seeds are tasks of --executor ray")
+    if configs is not None and denoisers is not None:
+        _fail(
+            "compare: --denoisers: not with --configs (each configuration names its own denoiser: "
+            "denoiser.name=... in its list)"
+        )
+    from sim.studies.compare_configs import load_configs
+
     try:
-        specs = _denoiser_specs(denoisers, "compare")
+        if configs is None:
+            specs = _denoiser_specs(denoisers or "none,lowpass", "compare")
+        else:
+            specs = []
+            load_configs(configs)  # the file alone, before the simulation's libraries are loaded
         sets = _sets(set_, strict)
+        from sim.output.compare_report import compare_main
+
         code = compare_main(scenario, specs, seeds, sets, out, configs, executor, address, seeds_per_task)
     except ScenarioError as exc:
         _fail(exc.one_line())

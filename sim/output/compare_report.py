@@ -132,10 +132,9 @@ def compare_main(
     from sim.core.scenario import load_scenario
 
     inputs = [path] + ([configs_file] if configs_file is not None else [])
+    configs = load_configs(configs_file) if configs_file is not None else {}  # the file alone first
     out = resolve_out(out, inputs, lambda: load_scenario(path, sets).name, "-compare")  # before any run
-    if configs_file is not None:
-        configs = load_configs(configs_file)
-    else:
+    if configs_file is None:
         check_denoisers(denoisers, path)
     console = Console(width=None if sys.stdout.isatty() else 170)
     with Progress(

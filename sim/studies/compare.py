@@ -25,18 +25,29 @@ import numpy as np
 
 from filters.base import LTIDenoiser
 from filters.spec import parse_denoiser_spec, spec_overrides
-from models.base.errors import ScenarioError, excerpt
-from models.base.yamlio import is_file, read_yaml
+from models.base.errors import ScenarioError
 from sim.core.limits import check_run
 from sim.core.resolve import Resolved, resolve, resolve_pinned
 from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
-from sim.core.scenario import Scenario, load_scenario, parse_set
+from sim.core.scenario import Scenario, load_scenario
 from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES, RunTrace
+from sim.studies.compare_configs import COMMON_KEYS, MAX_CONFIGS, check_count, load_configs
 from sim.studies.stats import mean_ci
 
-__all__ = ["CompareResult", "run_compare", "run_configs", "load_configs", "designs_gains", "METRICS", "DESIGN_KEYS"]
+__all__ = [
+    "CompareResult",
+    "run_compare",
+    "run_configs",
+    "load_configs",
+    "check_count",
+    "designs_gains",
+    "METRICS",
+    "DESIGN_KEYS",
+    "MAX_CONFIGS",
+    "COMMON_KEYS",
+]
 
 #: Metrics with mean and CI (and paired difference); drift is summarised by its RMS.
 METRICS = (
@@ -56,33 +67,6 @@ DESIGN_KEYS = ("controller", "gyro", "motor", "gimbal", "control_hz", "blocks")
 def designs_gains(overrides: list[str]) -> bool:
     """Whether ``overrides`` (``KEY=VALUE``) touch a key the gain design depends on."""
     return any(o.split("=", 1)[0].strip().split(".")[0] in DESIGN_KEYS for o in overrides)
-
-
-def load_configs(file: Path) -> dict[str, list[str]]:
-    """Read a configs file: a mapping of configuration name to a list of ``KEY=VALUE``
-    overrides (``--set`` values; none: an empty list or nothing).  The first is the
-    reference.  Raises :class:`ScenarioError` naming ``file`` and the configuration."""
-    file = Path(file)
-    if not is_file(file):
-        raise ScenarioError(file, "", "no such configs file")
-    data = read_yaml(file)
-    if not isinstance(data, dict) or not data:
-        raise ScenarioError(file, "", "a configs file maps each configuration name to a list of KEY=VALUE overrides")
-    out: dict[str, list[str]] = {}
-    for name, sets in data.items():
-        if not isinstance(name, str) or not name.strip():
-            raise ScenarioError(file, excerpt(name), "a configuration name must be a non-empty string")
-        if sets is None:
-            sets = []
-        if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):
-            raise ScenarioError(file, name, f"a list of KEY=VALUE overrides expected (got {excerpt(sets)})")
-        for item in sets:
-            try:
-                parse_set(item, file)
-            except ScenarioError as exc:
-                raise ScenarioError(file, f"{name}: {exc.key}", exc.message) from None
-        out[name] = list(sets)
-    return out
 
 
 def denoiser_configs(denoisers: list[str]) -> dict[str, list[str]]:
@@ -236,6 +220,9 @@ def run_configs(
                 raise
             raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
 
+    scns = {name: named(name, lambda over=over: load_scenario(path, sets + over)) for name, over in configs.items()}
+    how = {n: "designed" if o == design_from or designs_gains(o) else "pinned" for n, o in configs.items()}
+    _refuse_duplicates(scns, how, path, configs_file)
     base = named(ref, lambda: resolve(load_scenario(path, sets + design_from), path))
     seeds = [scn0.seed + i for i in range(n_seeds)]
     builds: dict[str, tuple[Resolved, str]] = {}
@@ -243,7 +230,7 @@ def run_configs(
         if over == design_from:  # the design's own scenario
             builds[name] = (base, "designed")
             continue
-        scn = named(name, lambda over=over: load_scenario(path, sets + over))
+        scn = scns[name]
         if designs_gains(over):
             builds[name] = (named(name, lambda scn=scn: resolve(scn, path)), "designed")
         else:
@@ -270,6 +257,26 @@ def run_configs(
     cr = CompareResult(scn0, seeds, runs, ref, {})
     cr.summary = summarise(cr)
     return cr
+
+
+def _refuse_duplicates(scns: dict[str, Scenario], how: dict[str, str], path: Path, configs_file: Path | None) -> None:
+    """Two configurations that are the same simulation (the same validated scenario, presets
+    merged and denoiser parameters completed: ``sim.studies.sweep_identity``, and both with
+    gains designed or both pinned) are refused."""
+    from sim.studies.sweep_identity import identity_id, point_identity
+
+    seen: dict[str, str] = {}
+    for name, scn in scns.items():
+        key = identity_id(point_identity(scn, path, 1, {})) + how[name]
+        if (first := seen.setdefault(key, name)) != name:
+            where = configs_file if configs_file is not None else path
+            opt = name if configs_file is not None else "--denoisers"
+            raise ScenarioError(
+                where,
+                opt,
+                f"the configuration {name} is the same simulation as {first} (the same scenario once "
+                f"validated, presets merged and parameters completed from their defaults; gains {how[name]})",
+            )
 
 
 def summarise(cr: CompareResult) -> dict:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import mujoco
 
-__all__ = ["run_bench", "measure_single"]
+__all__ = ["run_bench", "measure_single", "prepare_bench", "SINGLE", "COSTS"]
 
 
 def _bare(model: mujoco.MjModel, n_steps: int) -> float:
@@ -25,26 +26,111 @@ def _bare(model: mujoco.MjModel, n_steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _with_denoiser(scenario: Path, base: list[str], spec: str):
+def _with_denoiser(scenario: Path, base: list[str], spec: str, refs: dict | None = None):
     """The scenario with ``base`` and denoiser ``spec`` (``name:key=value``), with the PI
     gains designed for the scenario as it is pinned, so that a run with another denoiser
     times the same loop plus the filter (the filter's lag may make the closed-loop spec
-    itself infeasible)."""
+    itself infeasible).  ``refs`` caches the designed reference by scenario and ``base``."""
     from filters.spec import parse_denoiser_spec, spec_overrides
     from sim.core.resolve import resolve, resolve_pinned
     from sim.core.scenario import load_scenario
 
     name, params = parse_denoiser_spec(spec)
     psets = spec_overrides(params)
-    ref = resolve(load_scenario(scenario, base), scenario)
+    key = (str(scenario), tuple(base))
+    ref = None if refs is None else refs.get(key)
+    if ref is None:
+        ref = resolve(load_scenario(scenario, base), scenario)
+        if refs is not None:
+            refs[key] = ref
     return resolve_pinned(load_scenario(scenario, base + [f"denoiser.name={name}"] + psets), scenario, ref)
 
 
-def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: int) -> dict:
-    """Wall times of one run of ``scenario`` with ``denoiser`` and of the bare loop."""
+#: The denoisers of the single-run measurement and of the per-sample costs.
+SINGLE = ("none", "lowpass")
+COSTS = (
+    "lowpass",
+    "notch:frequency_hz=150:width_hz=30",
+    "kalman-ar2:from_gyro=true",
+    "kalman-ar2:from_gyro=true:steady_state=false",
+    "kalman-colored:from_plant=true",
+    "wavelet-causal",
+)
+
+
+def prepare_bench(
+    scenario: Path,
+    duration_s: float,
+    batch_scenario: Path,
+    batch_duration_s: float,
+    batch_specs: list[str],
+    batch_runs: int,
+    costs: bool,
+) -> dict[str, dict[str, Any]]:
+    """Every loop ``losim bench`` times, resolved (and its memory checked) before any
+    timing, so that a bad option or scenario is refused at once: ``single`` (``scenario``
+    with :data:`SINGLE`), ``batch`` (``batch_scenario`` with ``batch_specs``, when
+    ``batch_runs`` > 0) and ``costs`` (``batch_scenario`` with :data:`COSTS`), each a dict by
+    denoiser spec.  An error caused by an option names it (``bench: --batch-duration-s: ...``).
+    """
+    from filters.registry import DenoiserSpecError, make_denoiser
+    from filters.spec import parse_denoiser_spec, spec_overrides
+    from models.base.errors import ScenarioError
+    from sim.core.limits import check_run
+    from sim.core.resolve import resolve
+    from sim.core.scenario import load_scenario
+
+    rec = "output.recording=false"
+    one = (f"duration_s={duration_s}", "--duration-s", None, 1)
+    many = (f"duration_s={batch_duration_s}", "--batch-duration-s", "--batch-denoisers", batch_runs)
+    jobs = [("single", scenario, d, *one) for d in SINGLE]
+    jobs += [("batch", batch_scenario, d, *many) for d in (batch_specs if batch_runs > 0 else [])]
+    jobs += [("costs", batch_scenario, d, "", None, None, 64) for d in (COSTS if costs else ())]
+
+    def named(exc: ScenarioError, file: Path, spec: str, dur: str, dur_opt: str | None, den_opt: str | None, n: int):
+        if dur_opt and exc.key == "duration_s":
+            if n > 1 and "memory" in exc.message:
+                what = f"{n} runs of {dur_opt} {dur.split('=', 1)[1]}"
+                return ScenarioError("bench", "--batch-runs", f"{what}: {exc.message} ({file})")
+            return ScenarioError("bench", dur_opt, f"{exc.message} ({file})")
+        if den_opt and exc.key.startswith("denoiser"):
+            return ScenarioError("bench", den_opt, f"'{spec}': {exc.key}: {exc.message} ({file})")
+        return exc
+
+    def base(dur: str) -> list[str]:
+        return [dur, rec] if dur else [rec]
+
+    for _, file, spec, dur, dur_opt, den_opt, n in jobs:  # the schema, the filter, the memory: milliseconds
+        name, params = parse_denoiser_spec(spec)
+        try:
+            scn = load_scenario(file, base(dur) + [f"denoiser.name={name}", *spec_overrides(params)])
+            if not any(scn.denoiser.params.get(k) for k in ("from_gyro", "from_plant")):
+                try:
+                    make_denoiser(scn.denoiser, scn.control_hz)
+                except DenoiserSpecError as exc:
+                    raise ScenarioError(file, exc.key, str(exc)) from None
+                check_run(resolve(scn, file, design=False), n, False)
+        except ScenarioError as exc:
+            raise named(exc, file, spec, dur, dur_opt, den_opt, n) from None
+    refs: dict = {}
+    out: dict[str, dict[str, Any]] = {"single": {}, "batch": {}, "costs": {}}
+    for part, file, spec, dur, dur_opt, den_opt, n in jobs:  # then the designs
+        try:
+            built = _with_denoiser(file, base(dur), spec, refs)
+            check_run(built, n, False)
+        except ScenarioError as exc:
+            raise named(exc, file, spec, dur, dur_opt, den_opt, n) from None
+        out[part][spec] = built
+    return out
+
+
+def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: int, built: Any = None) -> dict:
+    """Wall times of one run of ``scenario`` with ``denoiser`` and of the bare loop
+    (``built``: that loop resolved already, :func:`prepare_bench`)."""
     from sim.core.runner import simulate
 
-    built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
+    if built is None:
+        built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
     scn = built.scenario
     simulate(built, [scn.seed])  # compile / warm caches
     n_steps = scn.n_ticks * scn.n_sub
@@ -66,11 +152,12 @@ def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: in
     }
 
 
-def run_bench(scenario: Path, duration_s: float, repeats: int) -> list[dict]:
-    """Print the single-run cost ratio with ``none`` and ``lowpass``."""
+def run_bench(scenario: Path, duration_s: float, repeats: int, builds: dict | None = None) -> list[dict]:
+    """Print the single-run cost ratio with ``none`` and ``lowpass`` (``builds``: by
+    denoiser, from :func:`prepare_bench`)."""
     out = []
-    for den in ("none", "lowpass"):
-        r = measure_single(scenario, den, duration_s, repeats)
+    for den in SINGLE:
+        r = measure_single(scenario, den, duration_s, repeats, (builds or {}).get(den))
         out.append(r)
         print(
             f"{den:8s} steps={r['n_steps']} loop={r['loop_s']:.3f}s ({r['loop_us_per_step']:.2f} us/step) "
@@ -81,13 +168,20 @@ def run_bench(scenario: Path, duration_s: float, repeats: int) -> list[dict]:
 
 
 def measure_batch(
-    scenario: Path, denoiser: str, duration_s: float, n_runs: int = 64, nthread: int = 2, repeats: int = 2
+    scenario: Path,
+    denoiser: str,
+    duration_s: float,
+    n_runs: int = 64,
+    nthread: int = 2,
+    repeats: int = 2,
+    built: Any = None,
 ) -> dict:
     """Throughput of an ``n_runs``-seed batch (gimbal-steps per second) against a bare
     single ``mj_step`` loop of the same model, measured in the same call."""
     from sim.core.runner import simulate
 
-    built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
+    if built is None:
+        built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
     scn = built.scenario
     seeds = [scn.seed + i for i in range(n_runs)]
     simulate(built, seeds[:2], nthread=nthread)  # compile
@@ -112,11 +206,13 @@ def measure_batch(
     }
 
 
-def run_batch_bench(scenario: Path, duration_s: float, denoisers: list[str], n_runs: int = 64) -> list[dict]:
+def run_batch_bench(
+    scenario: Path, duration_s: float, denoisers: list[str], n_runs: int = 64, builds: dict | None = None
+) -> list[dict]:
     """Print ``batch_throughput_ratio`` for each denoiser."""
     out = []
     for den in denoisers:
-        r = measure_batch(scenario, den, duration_s, n_runs)
+        r = measure_batch(scenario, den, duration_s, n_runs, built=(builds or {}).get(den))
         out.append(r)
         print(
             f"{den:15s} batch of {n_runs}: {r['batch_gimbal_steps_per_s']:.4g} gimbal-steps/s, "
@@ -126,7 +222,7 @@ def run_batch_bench(scenario: Path, duration_s: float, denoisers: list[str], n_r
     return out
 
 
-def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) -> list[dict]:
+def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000, builds: dict | None = None) -> list[dict]:
     """Per-sample, per-axis cost of each denoiser as the loop runs it, for 64 runs and 1 run.
 
     An LTI denoiser runs inside the compiled tick kernel: its cost is the kernel's time with
@@ -174,7 +270,7 @@ def denoiser_costs(scenario: Path, denoisers: list[str], n_ticks: int = 4000) ->
 
     out = []
     for spec in denoisers:
-        built = _with_denoiser(scenario, ["output.recording=false"], spec)
+        built = (builds or {}).get(spec) or _with_denoiser(scenario, ["output.recording=false"], spec)
         row = {"denoiser": spec}
         for n in (64, 1):
             den = built.new_denoiser()

@@ -1,0 +1,84 @@
+"""The configurations of ``losim compare``: the ``--configs`` file and the limits of a
+comparison, checked before the scenario (and the libraries of the simulation) are loaded.
+
+A configs file maps a configuration name to a list of ``KEY=VALUE`` overrides (``--set``
+values); the first configuration is the reference.  A comparison has 2 to
+:data:`MAX_CONFIGS` configurations (or ``--denoisers``), and a configuration cannot set a key
+of :data:`COMMON_KEYS`: what the paired comparison holds equal for all of them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from models.base.errors import ScenarioError, excerpt
+from models.base.yamlio import is_file, read_yaml
+from sim.core.overrides import parse_set
+
+__all__ = ["MAX_CONFIGS", "COMMON_KEYS", "check_count", "load_configs"]
+
+#: Most configurations (or denoisers) of one comparison: each is resolved (its gains
+#: designed when it needs them) and its whole batch held until the summary.
+MAX_CONFIGS = 64
+#: Keys a configuration cannot set, and why: what the comparison holds equal for all of
+#: them (its seeds, run length and metrics: a paired difference compares the same seeds
+#: over the same window, measured the same way) or takes from the scenario as a whole.
+COMMON_KEYS = {
+    "seed": "every configuration runs on the comparison's seeds (--seeds; the first with --set seed=N)",
+    "duration_s": "every configuration runs for the same time: the paired differences compare the same "
+    "window of the same seeds (set it for all with --set)",
+    "metrics": "the metrics are measured the same way for every configuration (set them for all with --set)",
+    "output": "the outputs are the comparison's, not a configuration's (set them with --set)",
+    "name": "the comparison is named after the scenario (set it for all with --set name=...)",
+    "description": "the comparison's description is the scenario's (set it for all with --set)",
+}
+
+
+def check_count(n: int, file: Path | str | None, key: str, what: str) -> None:
+    """Refuse fewer than 2 or more than :data:`MAX_CONFIGS` configurations (or denoisers)."""
+    if n < 2:
+        raise ScenarioError(
+            file,
+            key,
+            f"{'only one' if n == 1 else 'no'} {what.removesuffix('s')}: a comparison needs at least two (the "
+            "first is the reference the others are compared to); for one configuration's statistics over seeds, "
+            "use losim run --seeds N",
+        )
+    if n > MAX_CONFIGS:
+        raise ScenarioError(
+            file,
+            key,
+            f"{n} {what} is more than the limit of {MAX_CONFIGS}: every configuration is resolved and its "
+            "whole batch held in memory until the summary (docs/errors.md, Limits)",
+        )
+
+
+def load_configs(file: Path) -> dict[str, list[str]]:
+    """Read a configs file: a mapping of configuration name to a list of ``KEY=VALUE``
+    overrides (``--set`` values; none: an empty list or nothing).  The first is the
+    reference.  Raises :class:`ScenarioError` naming ``file`` and the configuration."""
+    file = Path(file)
+    if not is_file(file):
+        raise ScenarioError(file, "", "no such configs file")
+    data = read_yaml(file)
+    if not isinstance(data, dict) or not data:
+        raise ScenarioError(file, "", "a configs file maps each configuration name to a list of KEY=VALUE overrides")
+    check_count(len(data), file, "", "configurations")
+    out: dict[str, list[str]] = {}
+    for name, sets in data.items():
+        if not isinstance(name, str) or not name.strip():
+            raise ScenarioError(file, excerpt(name), "a configuration name must be a non-empty string")
+        if sets is None:
+            sets = []
+        if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):
+            raise ScenarioError(file, name, f"a list of KEY=VALUE overrides expected (got {excerpt(sets)})")
+        for item in sets:
+            try:
+                keys, _ = parse_set(item, file)
+            except ScenarioError as exc:
+                raise ScenarioError(file, f"{name}: {exc.key}", exc.message) from None
+            if keys[0] in COMMON_KEYS:
+                why = COMMON_KEYS[keys[0]]
+                raise ScenarioError(file, f"{name}: {'.'.join(keys)}", f"cannot vary per configuration: {why}")
+        out[name] = list(sets)
+    return out
