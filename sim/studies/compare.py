@@ -221,8 +221,9 @@ def run_configs(
             raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
 
     scns = {name: named(name, lambda over=over: load_scenario(path, sets + over)) for name, over in configs.items()}
-    how = {n: "designed" if o == design_from or designs_gains(o) else "pinned" for n, o in configs.items()}
-    _refuse_duplicates(scns, how, path, configs_file)
+    design_scn = named(ref, lambda: load_scenario(path, sets + design_from))
+    pinned = {n for n, o in configs.items() if o != design_from and not designs_gains(o)}
+    _refuse_duplicates(scns, design_scn, pinned, path, configs_file)
     base = named(ref, lambda: resolve(load_scenario(path, sets + design_from), path))
     seeds = [scn0.seed + i for i in range(n_seeds)]
     builds: dict[str, tuple[Resolved, str]] = {}
@@ -259,23 +260,30 @@ def run_configs(
     return cr
 
 
-def _refuse_duplicates(scns: dict[str, Scenario], how: dict[str, str], path: Path, configs_file: Path | None) -> None:
-    """Two configurations that are the same simulation (the same validated scenario, presets
-    merged and denoiser parameters completed: ``sim.studies.sweep_identity``, and both with
-    gains designed or both pinned) are refused."""
+def _refuse_duplicates(
+    scns: dict[str, Scenario], design: Scenario, pinned: set[str], path: Path, configs_file: Path | None
+) -> None:
+    """Two configurations that are the same simulation are refused: the same validated
+    scenario (presets merged, denoiser parameters completed: ``sim.studies.sweep_identity``)
+    with gains designed for the same scenario (its own, or ``design``'s for those ``pinned``)."""
     from sim.studies.sweep_identity import identity_id, point_identity
 
+    def ident(scn: Scenario) -> str:
+        return identity_id(point_identity(scn, path, 1, {}))
+
+    gains_of = ident(design)
     seen: dict[str, str] = {}
     for name, scn in scns.items():
-        key = identity_id(point_identity(scn, path, 1, {})) + how[name]
+        own = ident(scn)
+        key = own + (gains_of if name in pinned else own)
         if (first := seen.setdefault(key, name)) != name:
             where = configs_file if configs_file is not None else path
             opt = name if configs_file is not None else "--denoisers"
             raise ScenarioError(
                 where,
                 opt,
-                f"the configuration {name} is the same simulation as {first} (the same scenario once "
-                f"validated, presets merged and parameters completed from their defaults; gains {how[name]})",
+                f"the configuration {name} is the same simulation as {first}: the same scenario once validated "
+                "(presets merged, parameters completed from their defaults) with gains designed for the same scenario",
             )
 
 

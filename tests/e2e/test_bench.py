@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import pytest
+
 from sim.tools.bench import measure_single
 
 
@@ -14,3 +16,35 @@ def test_bench_reports_ratio() -> None:
     assert r["n_steps"] == 10000
     assert math.isfinite(r["single_cost_ratio"]) and r["single_cost_ratio"] > 0
     assert r["single_cost_ratio"] == r["loop_s"] / r["bare_s"]
+
+
+@pytest.mark.parametrize(
+    ("args", "where"),
+    [
+        (["--batch-duration-s", "0.5"], "bench: --batch-duration-s: 0.5 s is 500 control ticks"),
+        (
+            ["--batch-denoisers", "none,lowpass:cutoff_hz=1e6"],
+            "bench: --batch-denoisers: 'lowpass:cutoff_hz=1e6': deno",
+        ),
+        (["--batch-denoisers", "none,lowpass:nokey=1"], "bench: --batch-denoisers: 'lowpass:nokey=1': denoiser.params"),
+        (["--duration-s", "0.5"], "bench: --duration-s: 0.5 s is 500 control ticks"),
+        (["--batch-scenario", "nope.yaml"], "nope.yaml: no such scenario file"),
+        (
+            ["--batch-runs", "10000", "--batch-duration-s", "1e4"],
+            "bench: --batch-runs: 10000 runs of --batch-duration-s",
+        ),
+        (["--batch-runs", "-5"], "bench: --batch-runs: Input should be greater than or equal to 0"),
+    ],
+)
+def test_every_option_is_checked_before_any_timing(args: list[str], where: str) -> None:
+    """A bad batch option used to be refused only after the single-loop timing (16 s): now
+    every loop is built first, and nothing is timed (no measurement line printed)."""
+    from typer.testing import CliRunner
+
+    from sim.cli import app
+
+    r = CliRunner().invoke(app, ["bench", *args])
+    assert r.exit_code == 2, r.output
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and line.startswith("losim: ") and where in line, line
+    assert "steps=" not in r.stdout and "batch of" not in r.stdout

@@ -151,7 +151,21 @@ def _compare_cli(args: list[str]):
             "ref: []\nfast: [controller.closed_loop.natural_hz=400]\n",
             "cfg.yaml: fast: controller.closed_loop.natural_hz:",
         ),
-        ("ref: [denoiser.name=nope]\n", "cfg.yaml: ref: denoiser"),
+        ("ref: [denoiser.name=nope]\nb: []\n", "cfg.yaml: ref: denoiser"),
+        # what a configuration cannot change, and counts
+        ("ref: []\nb: [seed=3]\n", "cfg.yaml: b: seed: cannot vary per configuration: every configuration runs on"),
+        ("ref: []\nb: [duration_s=4]\n", "cfg.yaml: b: duration_s: cannot vary per configuration"),
+        ("ref: []\nb: [metrics.window_s=0.5]\n", "cfg.yaml: b: metrics.window_s: cannot vary per configuration"),
+        ("ref: []\nb: ['output={recording: false}']\n", "cfg.yaml: b: output: cannot vary per configuration"),
+        ("ref: []\nb: [name=x]\n", "cfg.yaml: b: name: cannot vary per configuration"),
+        ("ref: []\n", "cfg.yaml: only one configuration: a comparison needs at least two"),
+        ("".join(f"c{i}: [seed={i}]\n" for i in range(65)), "cfg.yaml: 65 configurations is more than the limit of 64"),
+        # the same simulation twice: after validation, presets merged, parameters completed
+        (
+            "a: [denoiser.name=lowpass]\nb: [denoiser.name=lowpass, denoiser.params.cutoff_hz=150]\n",
+            "cfg.yaml: b: the configuration b is the same simulation as a",
+        ),
+        ("ref: []\nb: [controller.closed_loop.natural_hz=25]\n", "cfg.yaml: b: the configuration b is the same"),
         ("ref: [\n", "cfg.yaml: malformed YAML"),
         # strict YAML: duplicates, alias bombs, tags refused; a hex number is a string
         ("ref: []\nfast: []\nref: [duration_s=3]\n", "cfg.yaml: ref: duplicate key (lines 1 and 3;"),
@@ -189,6 +203,28 @@ def test_denoiser_spec_values_are_strict(tmp_path: Path, spec: str, where: str) 
     assert r.exit_code == 2, r.output
     line = r.stderr.strip()
     assert len(line.splitlines()) == 1 and where in line, line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "where"),
+    [
+        (["--configs", str(QCONFIGS), "--denoisers", "none,lowpass"], "compare: --denoisers: not with --configs"),
+        (["--denoisers", "lowpass"], "compare: --denoisers: only one denoiser: a comparison needs at least two"),
+        (["--denoisers", ",".join(f"lowpass:cutoff_hz={i + 10}" for i in range(65))], "65 denoisers is more than"),
+        (["--denoisers", "none,none:"], "compare: --denoisers: 'none:' is the same denoiser as 'none'"),
+        (["--seeds", "1e9"], "compare: --seeds: Input should be a valid integer"),
+        (["--seeds", "-1"], "compare: --seeds: Input should be greater than or equal to 2"),
+        (["--seeds-per-task", "0", "--executor", "ray"], "compare: --seeds-per-task: Input should be greater than"),
+    ],
+)
+def test_what_compare_would_ignore_or_repeat_is_refused(tmp_path: Path, args: list[str], where: str) -> None:
+    """Options that would be silently ignored, a comparison of one, duplicates: one line, exit 2."""
+    out = tmp_path / "out"
+    r = _compare_cli([*args, "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and line.startswith("losim: ") and where in line, line
     assert not out.exists()
 
 
