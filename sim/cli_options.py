@@ -13,6 +13,7 @@ from pathlib import Path
 import typer
 
 from models.base.names import forbidden_char
+from sim.core.limits import MAX_SEEDS
 
 __all__ = [
     "MAX_SEEDS",
@@ -28,7 +29,6 @@ __all__ = [
 
 #: Caps on the command line's counts (docs/errors.md, "Limits"): a batch is one MuJoCo
 #: Batch in one process, a sweep's pool one process per worker on this machine.
-MAX_SEEDS = 10_000
 MAX_WORKERS = 64
 MAX_REPEATS = 1_000
 

@@ -133,10 +133,10 @@ def compare_main(
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
+    configs = load_configs(configs_file) if configs_file is not None else {}  # the file alone first
     scn = load_scenario(path, sets)
     inputs = scenario_inputs(path, sets, scn)
     if configs_file is not None:
-        configs = load_configs(configs_file)
         inputs += [("the --configs file", configs_file), *config_inputs(path, sets, configs)]
         n_configs = len(configs)
     else:

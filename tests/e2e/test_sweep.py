@@ -168,7 +168,7 @@ NZ = "controller.closed_loop.natural_hz"
         ({NZ: [15]}, None, {"scenario": "nope.yaml"}, "scenario: no such scenario file"),
         ({"seed": list(range(200)), "duration_s": [2 + i for i in range(60)]}, None, {}, "more than the limit"),
         ({"gyro.preset": ["adis16405", "nope"]}, None, {}, "grid.gyro.preset: value nope: unknown preset 'nope'"),
-        ({NZ: [15]}, None, {"seeds": 0}, "seeds: Input should be greater than or equal to 1"),
+        ({NZ: [15]}, None, {"seeds": 0}, "seeds: must be 1 to 10000 (got 0)"),
         ({}, None, {}, "grid: needs at least one key"),
     ],
 )
@@ -197,7 +197,8 @@ def test_an_output_folder_that_cannot_be_written_is_refused_first(tmp_path: Path
     (tmp_path / "file").write_text("x")
     r = _sweep_cli([str(sw), "--out", str(tmp_path / "file" / "out")])
     dest, anc = tmp_path / "file" / "out", tmp_path / "file"
-    assert r.exit_code == 2 and r.stderr.strip() == f"losim: {dest}: --out: cannot be written: {anc} is a file, not a folder"
+    msg = f"losim: {dest}: --out: cannot be written: {anc} is a file, not a folder"
+    assert r.exit_code == 2 and r.stderr.strip() == msg
     assert (tmp_path / "file").read_text() == "x"
 
 
