@@ -24,7 +24,7 @@ from filters.plugins import PluginError, Registry
 from filters.simple import LowpassDenoiser, NoneDenoiser
 from filters.wavelet import WaveletDenoiser
 from filters.wavelet_causal import CausalWaveletDenoiser
-from models.base.schema import StrictModel, error_message
+from models.base.schema import StrictModel, error_key, error_message, insane_number, sane_range_message
 
 __all__ = [
     "DenoiserConfig",
@@ -144,9 +144,12 @@ def make_denoiser(
         params = cls.Params(**given)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])  # empty for a check across parameters
+        loc = error_key(err)  # empty for a check across parameters
         key = f"denoiser.params.{loc}" if loc else "denoiser.params"
         raise DenoiserSpecError(key, error_message(err)) from None
+    bad = insane_number(params)  # a plug-in's Params that is not a StrictModel: its defaults too
+    if bad is not None:
+        raise DenoiserSpecError(".".join(k for k in ("denoiser.params", bad[0]) if k), sane_range_message(bad[1]))
     try:
         den = cls(params, sample_hz, n_axes)
     except ValueError as exc:

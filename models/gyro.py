@@ -25,7 +25,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from models import noise
 from models.base.errors import ScenarioError, excerpt
-from models.base.schema import NonNeg, Pos, StrictModel, error_message
+from models.base.schema import NonNeg, Pos, StrictModel, error_key, error_message
 from models.base.yamlio import read_yaml
 
 __all__ = [
@@ -238,7 +238,7 @@ def list_presets() -> list[str]:
 
 def _scenario_error(file: str | Path | None, exc: ValidationError) -> ScenarioError:
     err = exc.errors()[0]
-    loc = ".".join(str(x) for x in err["loc"])
+    loc = error_key(err)
     return ScenarioError(file, f"gyro.{loc}" if loc else "gyro", error_message(err))
 
 

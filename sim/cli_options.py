@@ -31,9 +31,18 @@ MAX_REPEATS = 1_000
 
 
 def positive_finite(value: float | None) -> float | None:
-    """An option that must be a finite number > 0 (click's ranges let NaN through)."""
+    """An option that must be a finite number > 0 within the shared bound of every number,
+    :data:`models.base.schema.MIN_MAGNITUDE` to :data:`models.base.schema.MAX_MAGNITUDE`
+    (click's ranges let NaN through; ``--sample-hz 1e300`` overflowed the fits)."""
+    from models.base.schema import MAX_MAGNITUDE, MIN_MAGNITUDE
+
     if value is not None and not (math.isfinite(value) and value > 0):
         raise typer.BadParameter(f"must be a finite number > 0, got {value:g}")
+    if value is not None and not MIN_MAGNITUDE <= value <= MAX_MAGNITUDE:
+        raise typer.BadParameter(
+            f"{value:g} is outside the sane range: a number is {MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g} "
+            "(docs/scenario-reference.md)"
+        )
     return value
 
 

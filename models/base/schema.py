@@ -27,9 +27,13 @@ __all__ = [
     "Frac",
     "MAX_MAGNITUDE",
     "MIN_MAGNITUDE",
+    "KeyedValueError",
     "error_message",
+    "error_key",
     "base_message",
     "input_text",
+    "insane_number",
+    "sane_range_message",
 ]
 
 #: Every number of a scenario is 0 or of magnitude in [MIN_MAGNITUDE, MAX_MAGNITUDE]: no
@@ -39,6 +43,21 @@ __all__ = [
 #: ratios) stays finite in double precision.
 MAX_MAGNITUDE = 1e12
 MIN_MAGNITUDE = 1e-12
+
+
+class KeyedValueError(ValueError):
+    """A check of a validator that knows which key (relative to its field or model) is at
+    fault.
+
+    Pydantic keeps the exception in the error's ``ctx``; ``sim.core.scenario.validate``
+    appends ``key`` to the location, so the message names the dotted key
+    (``denoiser.params.cutoff_hz``, ``gimbal.imbalance_m.1``).
+    """
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        super().__init__(message)
+
 
 #: Why a string is not read as a number or a boolean (models/base/yamlio.py).
 _NOT_A_STRING = {
@@ -74,6 +93,16 @@ def input_text(err: dict) -> str:
 def error_message(err: dict) -> str:
     """The message of one pydantic error (``ValidationError.errors()[i]``), input quoted."""
     return base_message(err) + input_text(err)
+
+
+def error_key(err: dict) -> str:
+    """The dotted location of one pydantic error, with the key a :class:`KeyedValueError`
+    names inside it (``cutoff_hz`` for ``loc`` ``()``, ``1`` inside ``imbalance_m``)."""
+    cause = err.get("ctx", {}).get("error")
+    parts = [str(x) for x in err["loc"]]
+    if isinstance(cause, KeyedValueError) and cause.key:
+        parts.append(cause.key)
+    return ".".join(parts)
 
 
 def _tuples(value: Any, ann: Any) -> Any:
@@ -130,31 +159,55 @@ class StrictModel(BaseModel):
     @field_validator("*", mode="after")
     @classmethod
     def _sane_magnitudes(cls, value: Any) -> Any:
-        """Refuse a float (also inside a tuple, list or dict) that is neither 0 nor of
-        magnitude within [:data:`MIN_MAGNITUDE`, :data:`MAX_MAGNITUDE`]."""
-        bad = _insane(value)
+        """Refuse a number (also inside a tuple, list or dict, at any depth) out of the sane
+        range (:func:`insane_number`), naming where inside the value it is."""
+        bad = insane_number(value)
         if bad is not None:
-            raise ValueError(
-                f"{bad:g} is outside the sane range: a number is 0 or of magnitude "
-                f"{MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g} (docs/scenario-reference.md)"
-            )
+            raise KeyedValueError(bad[0], sane_range_message(bad[1]))
         return value
 
 
-def _insane(value: Any) -> float | None:
-    """The first float of ``value`` (recursively through tuples, lists and dict values; not
-    into nested models, which check their own) out of the sane range, else None."""
+def sane_range_message(x: float | int) -> str:
+    """Why the number ``x`` is refused by the shared bound (:func:`insane_number`)."""
+    if isinstance(x, int):
+        return (
+            f"{float(x):.6g} is outside the sane range: an integer is at most {MAX_MAGNITUDE:g} in magnitude "
+            "(docs/scenario-reference.md)"
+        )
+    return (
+        f"{x:.6g} is outside the sane range: a number is 0 or of magnitude "
+        f"{MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g} (docs/scenario-reference.md)"
+    )
+
+
+def insane_number(value: Any, _path: str = "") -> tuple[str, float | int] | None:
+    """The first number of ``value`` out of the shared bound, with its dotted path inside
+    ``value`` (``""`` for ``value`` itself, ``"1"`` for a tuple's second element,
+    ``"cutoff_hz"`` for a dict's key), else None.
+
+    The bound: a float is 0 or of magnitude in [:data:`MIN_MAGNITUDE`,
+    :data:`MAX_MAGNITUDE`] (a non-finite float is outside it); an integer (not a bool) is
+    at most :data:`MAX_MAGNITUDE` in magnitude.  Numbers are looked for through tuples,
+    lists and dict values at any depth, and through the fields of a model that is not a
+    :class:`StrictModel` (a plug-in's parameters); a :class:`StrictModel` checks its own.
+    """
+    if isinstance(value, bool):
+        return None
     if isinstance(value, float):
         a = abs(value)
-        return value if a != 0.0 and not MIN_MAGNITUDE <= a <= MAX_MAGNITUDE else None
+        return (_path, value) if a != 0.0 and not MIN_MAGNITUDE <= a <= MAX_MAGNITUDE else None
+    if isinstance(value, int):
+        return (_path, value) if abs(value) > MAX_MAGNITUDE else None
     if isinstance(value, (tuple, list)):
-        items = value
+        items: Any = enumerate(value)
     elif isinstance(value, dict):
-        items = value.values()
+        items = value.items()
+    elif isinstance(value, BaseModel) and not isinstance(value, StrictModel):
+        items = ((k, getattr(value, k, None)) for k in type(value).model_fields)
     else:
         return None
-    for v in items:
-        bad = _insane(v)
+    for k, v in items:
+        bad = insane_number(v, f"{_path}.{k}" if _path else str(k))
         if bad is not None:
             return bad
     return None

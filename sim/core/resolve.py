@@ -37,7 +37,7 @@ from filters.plugins import PluginError, UnknownNameError
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
-from models.base.schema import error_message
+from models.base.schema import error_key, error_message, insane_number, sane_range_message
 from models.base.yamlio import is_file
 from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
 from models.gyro import GyroConfig, resolve_gyro
@@ -292,10 +292,15 @@ def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
         except (UnknownNameError, PluginError) as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
         try:
-            out.append(cls.build(cls.Params(**(params or {})), scn))
+            bparams = cls.Params(**(params or {}))
+            bad = insane_number(bparams)  # a plug-in's Params that is not a StrictModel: its defaults too
+            if bad is not None:
+                key = ".".join(k for k in (f"blocks.{name}", bad[0]) if k)
+                raise ScenarioError(file, key, sane_range_message(bad[1]))
+            out.append(cls.build(bparams, scn))
         except ValidationError as exc:
             err = exc.errors()[0]
-            loc = ".".join(str(x) for x in err["loc"])
+            loc = error_key(err)
             raise ScenarioError(file, f"blocks.{name}.{loc}", error_message(err)) from None
         except ValueError as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None

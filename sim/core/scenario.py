@@ -23,7 +23,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from controllers.pi import ControllerConfig
 from filters.registry import DenoiserConfig
 from models.base.errors import ScenarioError
-from models.base.schema import NonNeg, Pos, StrictModel, base_message, input_text
+from models.base.schema import KeyedValueError, NonNeg, Pos, StrictModel, base_message, input_text
 from models.base.ticks import run_ticks
 from models.base.yamlio import is_file, load_yaml, read_yaml
 from models.disturbance import DisturbanceConfig
@@ -43,18 +43,6 @@ __all__ = [
 ]
 
 Axis = Literal["azimuth", "elevation"]
-
-
-class KeyedValueError(ValueError):
-    """A cross-field check of a model validator that knows which key is at fault.
-
-    Pydantic keeps the exception in the error's ``ctx``; :func:`validate` appends ``key``
-    (relative to the model) to the location, so the message names the dotted key.
-    """
-
-    def __init__(self, key: str, message: str) -> None:
-        self.key = key
-        super().__init__(message)
 
 
 class AmplifierConfig(StrictModel):
@@ -335,7 +323,7 @@ def validate(data: Any, file: str | Path | None) -> Scenario:
         msg = base_message(err)
         cause = err.get("ctx", {}).get("error")
         if isinstance(cause, KeyedValueError):
-            key = f"{key}.{cause.key}" if key else cause.key
+            key = ".".join(k for k in (key, cause.key) if k)
             msg = str(cause)
         elif err["type"] == "union_tag_not_found":
             tags = [t for m in _models_at(err["loc"]) for t in _tags(m)]

@@ -28,7 +28,7 @@ from filters.lti_run import run_lti
 from filters.registry import REGISTRY, denoiser_class
 from filters.spec import parse_denoiser_spec
 from models.base.errors import ScenarioError
-from models.base.schema import error_message
+from models.base.schema import error_key, error_message
 from models.gyro import ARNoise
 
 __all__ = [
@@ -109,7 +109,7 @@ def build_denoiser(spec: DenoiserSpec, fs: float, noise: ARNoise, plant: Colored
         return cls(cls.Params(**{**base, **spec.overrides}), fs, 1)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])  # empty for a check across parameters
+        loc = error_key(err)  # empty for a check across parameters
         msg = error_message(err)
         what = f"{spec.name}: {loc}: {msg}" if loc else f"{spec.name}: {msg}"
         raise ScenarioError("denoise", "--denoisers", what) from None

@@ -44,6 +44,7 @@ from filters.kalman_colored import KalmanColoredDenoiser
 from filters.kalman_colored_checks import simulate_model
 from filters.kalman_colored_model import ColoredPlantParams, KalmanColoredParams, build_model
 from filters.wavelet_causal import frequency_response
+from models.base.errors import ScenarioError
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import gyro_error
 from sim.tools.denoise_filters import (
@@ -56,6 +57,7 @@ from sim.tools.denoise_filters import (
     parse_denoisers,
 )
 from sim.tools.denoise_signals import (
+    LOW_BAND_HZ,
     fit_ar2_floor,
     low_band,
     mask_spans,
@@ -65,6 +67,7 @@ from sim.tools.denoise_signals import (
     sine_phasor,
 )
 from sim.tools.gyro_record import REST_COLUMN, read_record
+from sim.tools.gyro_record_checks import fit_failures
 
 __all__ = [
     "SEED_TABLE1",
@@ -93,6 +96,9 @@ DYNAMIC_AMP_DPS = 1.0
 MOTION_STD_DPS = 1.0
 MOTION_S = 120.0
 SWEEP_DISTURBANCE = (1e-5, 1e-4, 1e-3, 1e-2)
+#: The lowest --sample-hz of a record: the response is read at FREQS_HZ and the low band
+#: below LOW_BAND_HZ, which need a rate above twice the highest of them.
+MIN_SAMPLE_HZ = 2.0 * max(*FREQS_HZ, LOW_BAND_HZ)
 U0 = "kalman-colored, u=0"
 
 
@@ -309,7 +315,8 @@ def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams
         bias = float(x.mean())
         x = x - bias
         rest_idx = np.arange(x.size)
-    noise = fit_ar2_floor(x[rest_idx] if broad else x, fs)
+    with fit_failures(file, column, fs):
+        noise = fit_ar2_floor(x[rest_idx] if broad else x, fs)
     res.models[name] = {
         "ar2_floor_fit": noise.model_dump(),
         "removed_mean_dps": bias,
@@ -393,6 +400,14 @@ def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams
 def run_study(files: list[Path], column: str, sample_hz: float, units: str, denoisers: list[str]) -> StudyResult:
     """The whole study (module docstring); raises :class:`ScenarioError` for bad input."""
     specs = parse_denoisers(denoisers)
+    if float(sample_hz) <= MIN_SAMPLE_HZ:
+        raise ScenarioError(
+            "denoise",
+            "--sample-hz",
+            f"{float(sample_hz):g} Hz is not above {MIN_SAMPLE_HZ:g} Hz: the study reads the records at the "
+            f"frequencies {', '.join(f'{f:g}' for f in FREQS_HZ)} Hz and in the band below {LOW_BAND_HZ:g} Hz, "
+            "which need a sample rate above twice the highest",
+        )
     plant = nominal_plant()
     res = StudyResult()
     # read (and refuse) every input before the long synthetic part

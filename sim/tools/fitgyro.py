@@ -40,6 +40,7 @@ from models.gyro import GyroConfig
 from models.noise import ar_stationary_cov
 from sim.tools.gyro_fit import PRESET_TERMS, GyroFit, RoundTrip, fit_record, log_bins, round_trip
 from sim.tools.gyro_record import REST_COLUMN, REST_TRIM_S, read_record
+from sim.tools.gyro_record_checks import fit_failures
 
 __all__ = [
     "preset_dicts",
@@ -395,9 +396,10 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     out = Path(out)
     check_out_dir(out, [file])  # before any work
     rec = read_record(Path(file), column, sample_hz, units)
-    fit = fit_record(rec, float(sample_hz))
-    ieee, _ = preset_dicts(fit)
-    rt = round_trip(fit, ieee)
+    with fit_failures(Path(file), column, float(sample_hz)):
+        fit = fit_record(rec, float(sample_hz))
+        ieee, _ = preset_dicts(fit)
+        rt = round_trip(fit, ieee)
     name = preset_name(file, column)
     with atomic_dir(out) as tmp:  # the presets never without their report and plots
         paths = [out / p.relative_to(tmp) for p in write_outputs(fit, tmp, name, rt)]

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from models.base.errors import ScenarioError
+from models.base.schema import MAX_MAGNITUDE, MIN_MAGNITUDE
 from sim.tools.gyro_record_checks import check_column_name, check_rate_values
 
 __all__ = [
@@ -150,6 +151,10 @@ def _column(file: Path, lines: list[str], first: int, idx: int, ncol: int, key: 
                 ) from None
         raise
     bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size == x.size and x.size:
+        raise ScenarioError(
+            file, key, f"every value of column '{name}' ({x.size} data rows) is not finite ({vals[0]}, ...): no data"
+        )
     if bad.size:
         r = int(bad[0])
         raise ScenarioError(
@@ -236,6 +241,12 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
     file = Path(file)
     if not (isinstance(sample_hz, int | float) and math.isfinite(sample_hz) and sample_hz > 0):
         raise ScenarioError(file, "--sample-hz", f"the sample rate must be a finite number > 0 Hz, got {sample_hz!r}")
+    if not MIN_MAGNITUDE <= sample_hz <= MAX_MAGNITUDE:
+        raise ScenarioError(
+            file,
+            "--sample-hz",
+            f"{sample_hz:g} Hz is outside the sane range of every number, {MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g}",
+        )
     if units not in ("dps", "rps"):
         raise ScenarioError(file, "--units", f"unknown units '{units}'; known: dps (deg/s), rps (rad/s)")
     lines = _open_text(file)
