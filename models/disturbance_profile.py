@@ -10,16 +10,19 @@ increasing) and its linear interpolation at the control ticks (optionally repeat
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from models.base.errors import ScenarioError
+from models.base.schema import MAX_MAGNITUDE
+from models.base.textfile import read_text
 from models.base.yamlio import is_file
 from models.disturbance import RateProfile
 
-__all__ = ["profile_rates"]
+__all__ = ["profile_rates", "check_profile", "MAX_PROFILE_BYTES"]
 
 _DEG = math.pi / 180.0
 
@@ -47,23 +50,16 @@ def _read_profile(
             f"profile CSV {str(path)!r} not found (a relative path is taken from the "
             f"scenario's folder {str(scenario_dir)!r})",
         )
-    size = path.stat().st_size
-    if size > MAX_PROFILE_BYTES:
-        raise ScenarioError(
-            path,
-            f"{key}.file",
-            f"{size / 2**20:.4g} MiB; a profile CSV may have at most {MAX_PROFILE_BYTES / 2**20:g} MiB (about a "
-            "million rows: it is parsed row by row with every value checked); resample it more coarsely",
-        )
+    why = "about a million rows: it is parsed row by row with every value checked; resample it more coarsely"
+    text = read_text(path, f"{key}.file", MAX_PROFILE_BYTES, "profile CSV", why)
     try:
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            lines = [
-                (n, row)
-                for n, row in enumerate(csv.reader(fh), start=1)
-                if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
-            ]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ScenarioError(path, f"{key}.file", f"cannot read the CSV: {exc}") from exc
+        lines = [
+            (n, row)
+            for n, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1)
+            if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+        ]
+    except csv.Error as exc:
+        raise ScenarioError(path, f"{key}.file", f"cannot read the CSV: {exc}") from None
     if not lines:
         raise ScenarioError(path, f"{key}.file", "the CSV is empty (no header row)")
     header = [c.strip() for c in lines[0][1]]
@@ -104,6 +100,13 @@ def _read_profile(
                 ) from None
             if not math.isfinite(x):
                 raise ScenarioError(path, f"{key}.file", f"line {line_no}, column {col!r}: {cell!r} is not finite")
+            if abs(x) > MAX_MAGNITUDE:
+                raise ScenarioError(
+                    path,
+                    f"{key}.file",
+                    f"line {line_no}, column {col!r}: {x:.6g} is outside the sane range of a number "
+                    f"(magnitude at most {MAX_MAGNITUDE:g})",
+                )
             values[r, c] = x
     t = values[:, 0]
     bad = np.flatnonzero(np.diff(t) <= 0)
@@ -119,6 +122,37 @@ def _read_profile(
     return path, t - t[0], rates
 
 
+def check_profile(
+    prof: RateProfile,
+    scenario_dir: Path,
+    scenario_file: str | Path | None,
+    key: str,
+    n_ticks: int,
+    control_hz: float,
+) -> dict[str, float]:
+    """Read and check the profile CSV as a run of ``n_ticks`` control ticks reads it (the same
+    reader and the same length check as :func:`profile_rates`, without the interpolation);
+    return the largest ``|rate|`` per axis, deg/s.  ``losim validate`` and every command
+    call it before any work (``sim.core.resolve``)."""
+    path, t, rates = _read_profile(prof, scenario_dir, scenario_file, key)
+    _check_span(prof, path, key, float(t[-1]), (n_ticks - 1) / float(control_hz), n_ticks)
+    scale = 1.0 if prof.units == "dps" else 1.0 / _DEG
+    return {axis: float(np.max(np.abs(r))) * scale for axis, r in rates.items()}
+
+
+def _check_span(prof: RateProfile, path: Path, key: str, span: float, needed: float, n_ticks: int) -> None:
+    """A profile covers the run, or repeats (and then spans some time)."""
+    if prof.repeat:
+        return  # span > 0: the time column strictly increases over at least 2 rows
+    if needed > span * (1.0 + 1e-12) + 1e-12:
+        raise ScenarioError(
+            path,
+            f"{key}.file",
+            f"the profile covers {span:g} s but the run needs {needed:g} s "
+            f"({n_ticks} ticks); lengthen the profile or set {key}.repeat: true",
+        )
+
+
 def profile_rates(
     prof: RateProfile,
     scenario_dir: Path,
@@ -129,17 +163,7 @@ def profile_rates(
     """Profile rates at the ticks, rad/s, per axis (linear interpolation, optional repeat)."""
     path, t, rates = _read_profile(prof, scenario_dir, scenario_file, key)
     span = float(t[-1])
-    needed = float(t_ticks[-1])
-    if prof.repeat:
-        tq = np.mod(t_ticks, span)
-    else:
-        if needed > span * (1.0 + 1e-12) + 1e-12:
-            raise ScenarioError(
-                path,
-                f"{key}.file",
-                f"the profile covers {span:g} s but the run needs {needed:g} s "
-                f"({t_ticks.size} ticks); lengthen the profile or set {key}.repeat: true",
-            )
-        tq = np.minimum(t_ticks, span)
+    _check_span(prof, path, key, span, float(t_ticks[-1]), t_ticks.size)
+    tq = np.mod(t_ticks, span) if prof.repeat else np.minimum(t_ticks, span)
     scale = _DEG if prof.units == "dps" else 1.0
     return {axis: scale * np.interp(tq, t, r) for axis, r in rates.items()}

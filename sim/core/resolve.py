@@ -38,13 +38,13 @@ from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
 from models.base.schema import error_key, error_message, insane_number, sane_range_message
-from models.base.yamlio import is_file
 from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_signal
 from models.motor import resolve_motor
 from sim.core import kernel
 from sim.core.limits import check_latency
+from sim.core.loaded_files import check_profile_csv, compile_model, read_model_file
 from sim.core.scenario import Scenario
 
 __all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
@@ -159,12 +159,9 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
         key = "gyro.bandwidth_hz" if gyro.bandwidth_hz is not None else "gyro"
         why = exc.args[-1] if exc.args else type(exc).__name__
         raise ScenarioError(file, key, f"the gyro's signal path cannot be built from these numbers ({why})") from None
+    check_profile_csv(scn, file)
     if scn.gimbal.model_file:
-        base = file.parent if file is not None else Path.cwd()
-        mpath = (base / scn.gimbal.model_file).resolve()
-        if not is_file(mpath):
-            raise ScenarioError(file, "gimbal.model_file", f"no such MJCF file: {mpath}")
-        xml = mpath.read_text()
+        xml = read_model_file(scn, file)
     else:
         cur_lim = amp.current_limit_a or min(peaks.values())
         if amp.mode == "current" and not math.isfinite(cur_lim):
@@ -182,12 +179,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
             current_limit_a=cur_lim if amp.mode == "current" else None,
             gyro_latency_s=gyro.latency_s,
         )
-    try:
-        model = mujoco.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise ScenarioError(file, "gimbal.model_file", f"MJCF does not compile: {exc}") from None
-    if model.nsensordata != N_SENSOR:
-        raise ScenarioError(file, "gimbal.model_file", f"the model must have the sensors {SENSOR_LAYOUT}")
+    model = compile_model(xml, scn, file)
     plants = axis_plants(scn.gimbal, motors)
     try:
         den = make_denoiser(

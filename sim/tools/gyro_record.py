@@ -18,8 +18,6 @@ means:
 
 from __future__ import annotations
 
-import gzip
-import io
 import math
 import re
 from dataclasses import dataclass
@@ -29,6 +27,7 @@ import numpy as np
 
 from models.base.errors import ScenarioError
 from models.base.schema import MAX_MAGNITUDE, MIN_MAGNITUDE
+from models.base.textfile import read_text
 from sim.tools.gyro_record_checks import check_column_name, check_rate_values
 
 __all__ = [
@@ -104,31 +103,9 @@ class GyroRecord:
 
 
 def _open_text(file: Path) -> list[str]:
-    if not file.is_file():
-        raise ScenarioError(file, "", "no such file" if not file.is_dir() else "is a folder, not a CSV file")
-    too_big = (
-        f"more than {MAX_RECORD_BYTES / 2**30:g} GiB of CSV text (the record is read whole, at about ten "
-        "times its size in memory); cut it into pieces"
-    )
-    try:
-        if file.stat().st_size > MAX_RECORD_BYTES:
-            raise ScenarioError(file, "", too_big)
-        with open(file, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise ScenarioError(file, "", f"cannot read: {exc.strerror}") from None
-    if raw[:2] == b"\x1f\x8b":
-        try:
-            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as gz:
-                raw = gz.read(MAX_RECORD_BYTES + 1)
-        except (OSError, EOFError) as exc:
-            raise ScenarioError(file, "", f"corrupt gzip data: {exc}") from None
-        if len(raw) > MAX_RECORD_BYTES:
-            raise ScenarioError(file, "", too_big)
-    try:
-        return raw.decode("utf-8").splitlines()
-    except UnicodeDecodeError:
-        raise ScenarioError(file, "", "not a UTF-8 text CSV") from None
+    """The record's lines (:func:`models.base.textfile.read_text`: the cap, gzip, BOM, UTF-8)."""
+    why = "the record is read whole, at about ten times its size in memory; cut it into pieces"
+    return read_text(file, "", MAX_RECORD_BYTES, "CSV", why).splitlines()
 
 
 def _column(file: Path, lines: list[str], first: int, idx: int, ncol: int, key: str, name: str) -> np.ndarray:

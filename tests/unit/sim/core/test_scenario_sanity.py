@@ -127,7 +127,7 @@ REFUSED = [
     (
         "imbalance-beyond-the-sane-range",
         ["gimbal.imbalance_m.0=1.000001e12"],
-        "gimbal.imbalance_m",
+        "gimbal.imbalance_m.0",
         r"outside the sane",
     ),
     ("control-rate-subnormal", ["control_hz=5e-324"], "control_hz", r"0 or of magnitude 1e-12 to 1e\+12"),

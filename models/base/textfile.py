@@ -1,0 +1,113 @@
+"""The one reader of the text files a scenario or a command loads: size cap, gzip, BOM, UTF-8.
+
+Every text input but YAML (which :mod:`models.base.yamlio` reads, its encoding detected by
+the YAML parser) goes through :func:`read_text`: the base-rate profile CSV
+(:mod:`models.disturbance_profile`), a gimbal's ``model_file`` (MJCF,
+:mod:`sim.core.resolve`) and the gyro records of ``fit-gyro`` and ``denoise``
+(:mod:`sim.tools.gyro_record`).  One behaviour for all of them:
+
+* a missing path, a folder or anything but a regular file is refused, as is a file larger
+  than the caller's cap, before a byte is read (the size is taken from ``stat``);
+* gzip data (the magic bytes ``1f 8b``, whatever the file's name) is decompressed, reading
+  at most the cap plus one byte: a small file that inflates beyond the cap is refused too;
+* a UTF-8 byte-order mark at the start is dropped; a UTF-16 or UTF-32 mark, a NUL byte
+  (binary data) or bytes that are not UTF-8 are refused, naming the offset;
+* every refusal is a :class:`models.base.errors.ScenarioError` against the file and the
+  key the caller names, so the command line prints it as one line, exit code 2.
+"""
+
+from __future__ import annotations
+
+import codecs
+import gzip
+import io
+import zlib
+from pathlib import Path
+
+from models.base.errors import ScenarioError
+
+__all__ = ["read_text", "size_text"]
+
+_BOMS = (
+    (codecs.BOM_UTF32_LE, "UTF-32"),
+    (codecs.BOM_UTF32_BE, "UTF-32"),
+    (codecs.BOM_UTF16_LE, "UTF-16"),
+    (codecs.BOM_UTF16_BE, "UTF-16"),
+)
+
+
+def size_text(n: int) -> str:
+    """A byte count for a message: ``512 bytes``, ``3.2 MiB``, ``3 GiB``."""
+    for unit, div in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= div:
+            return f"{n / div:.4g} {unit}"
+    return f"{n} bytes"
+
+
+def read_text(path: str | Path, key: str, max_bytes: int, what: str, why: str = "") -> str:
+    """The text of ``path`` (module docstring: cap, gzip, BOM, UTF-8).
+
+    Parameters
+    ----------
+    path
+        The file.
+    key
+        The scenario key or command-line option that named it, for the error.
+    max_bytes
+        The largest text accepted, bytes (after gunzip).
+    what
+        What the file is, for the messages (``"profile CSV"``, ``"MJCF model"``).
+    why
+        Why the cap is what it is, appended to its message.
+
+    Raises
+    ------
+    ScenarioError
+        Against ``path`` and ``key``: not a regular file, larger than ``max_bytes``,
+        unreadable, corrupt gzip data, not UTF-8 text.
+    """
+    path = Path(path)
+    try:
+        if not path.is_file():
+            raise ScenarioError(
+                path, key, f"no such {what} file" if not path.is_dir() else f"is a folder, not a {what} file"
+            )
+        size = path.stat().st_size
+    except (OSError, ValueError) as exc:
+        why_not = getattr(exc, "strerror", None) or exc
+        raise ScenarioError(path, key, f"cannot read the {what} file: {why_not}") from None
+    cap = f"at most {size_text(max_bytes)} of {what} text is read" + (f" ({why})" if why else "")
+    if size > max_bytes:
+        raise ScenarioError(path, key, f"{size_text(size)}; {cap}")
+    try:
+        with path.open("rb") as fh:
+            raw = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise ScenarioError(path, key, f"cannot read the {what} file: {exc.strerror or exc}") from None
+    if raw[:2] == b"\x1f\x8b":
+        try:
+            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as gz:
+                raw = gz.read(max_bytes + 1)
+        except (OSError, EOFError, zlib.error) as exc:
+            raise ScenarioError(path, key, f"corrupt gzip data: {exc}") from None
+    if len(raw) > max_bytes:
+        raise ScenarioError(path, key, f"more than {size_text(max_bytes)} once decompressed; {cap}")
+    return _decode(raw, path, key, what)
+
+
+def _decode(raw: bytes, path: Path, key: str, what: str) -> str:
+    for bom, name in _BOMS:
+        if raw.startswith(bom):
+            raise ScenarioError(path, key, f"the {what} file is {name} text; save it as UTF-8")
+    raw = raw.removeprefix(codecs.BOM_UTF8)
+    nul = raw.find(b"\x00")
+    if nul >= 0:
+        raise ScenarioError(path, key, f"binary data, not a {what} text file (a NUL byte at offset {nul})")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            path,
+            key,
+            f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the {what} file as UTF-8",
+        ) from None
