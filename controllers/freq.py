@@ -41,6 +41,7 @@ __all__ = [
     "margins",
     "margins_from_data",
     "bandwidth_peak",
+    "closed_loop_figures",
     "unwrapped_phase_deg",
     "BANDWIDTH_LEVEL",
 ]
@@ -300,6 +301,18 @@ def bandwidth_peak(f_hz: np.ndarray, cl_h: np.ndarray) -> dict[str, float]:
             l0, l1 = math.log10(f[j - 1]), math.log10(f[j])
             out["bandwidth_hz"] = float(10 ** (l0 + s * (l1 - l0)))
     return out
+
+
+def closed_loop_figures(bp: dict[str, float], mg: dict[str, float], unstable: bool = False) -> dict[str, float]:
+    """The closed-loop bandwidth and resonance peak (``bp``, :func:`bandwidth_peak`) as
+    reported beside the margins ``mg`` (:func:`margins`): NaN both when the loop has no gain
+    crossover (``|L| = 1`` nowhere: the loop never closes, and ``|T|`` is then the forward
+    path's, not a closed loop's: a denoiser that cuts the feedback showed a 38.8 Hz
+    "bandwidth" beside a null phase margin) or is ``unstable`` (it has no steady-state
+    response); otherwise ``bp`` as it is."""
+    if unstable or not math.isfinite(mg.get("crossover_hz", math.nan)):
+        return {**bp, "bandwidth_hz": math.nan, "resonance_peak_db": math.nan}
+    return bp
 
 
 def unwrapped_phase_deg(h: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ from controllers.blocks.base import Block
 from controllers.blocks.compose import compose
 
 # freq_resp and freq_resp_batch live in controllers.freq; still importable from here
-from controllers.freq import bandwidth_peak, freq_resp, freq_resp_batch, margins  # noqa: F401
+from controllers.freq import bandwidth_peak, closed_loop_figures, freq_resp, freq_resp_batch, margins  # noqa: F401
 from models.gimbal import AxisPlant, MotorParams
 from models.plant_linear import (
     EXT_INPUTS,
@@ -64,7 +64,12 @@ __all__ = [
 
 @dataclass
 class LoopReport:
-    """Closed-loop figures of one axis (continuous-equivalent where stated)."""
+    """Closed-loop figures of one axis (continuous-equivalent where stated).
+
+    ``bandwidth_hz`` and ``resonance_peak_db`` are NaN where they mean nothing: a loop
+    without a gain crossover (its feedback never reaches unit gain: cut by a denoiser, or
+    gains near 0) or an unstable one (``controllers.freq.closed_loop_figures``).
+    """
 
     poles_z: list[complex]
     poles_s: list[complex]
@@ -309,6 +314,8 @@ class AxisLoop:
         w = np.logspace(-1, math.log10(math.pi / t * 0.999), 4000)
         bp = bandwidth_peak(w / (2 * math.pi), freq_resp(cl, w))
         mg = margins(self.open_loop())
+        unstable = any(abs(p) > 1.0 + 1e-9 for p in poles_z)
+        bp = closed_loop_figures(bp, mg, unstable)
         return LoopReport(
             poles_z=poles_z,
             poles_s=poles_s,

@@ -68,6 +68,13 @@ class ControllerConfig(StrictModel):
         description="Refuse a design that leaves a slow, lightly damped closed-loop mode (else it goes "
         "through with a warning naming the mode's damping and step share); `--strict` sets it.",
     )
+    allow_unstable: bool = Field(
+        False,
+        description="Run a loop whose linear model is UNSTABLE (given or pinned gains, with the denoiser and "
+        "every block in the model; a design that is unstable is refused whatever this says). Without it such "
+        "a loop is refused up front, naming the pole; with it the run goes ahead and its status is "
+        "`unstable_linear` (exit code 1), never `ok`.",
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> ControllerConfig:

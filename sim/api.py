@@ -27,6 +27,7 @@ import numpy as np
 
 from controllers.predict import METRICS as PREDICTED_KEYS
 from controllers.predict import Prediction as ModelPrediction
+from sim.core.loop_checks import overall_status
 from sim.core.resolve import Resolved
 from sim.core.runner import SimResult
 from sim.core.scenario import Scenario
@@ -273,8 +274,10 @@ class AxisMetrics:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """The metrics of one run (one seed): ``status`` ``"ok"`` or ``"diverged"`` (then
-    ``time_s``, the time it diverged at, s, and ``reason``) and one :class:`AxisMetrics`
+    """The metrics of one run (one seed): ``status`` ``"ok"``, ``"diverged"`` (then
+    ``time_s``, the time it diverged at, s, and ``reason``) or ``"unstable_linear"`` (it
+    finished, but its linear loop is unstable and ``controller.allow_unstable`` let it run;
+    ``reason`` names the pole), and one :class:`AxisMetrics`
     per axis (``run.azimuth``, ``run.elevation``, or ``run["azimuth"]``)."""
 
     seed: int
@@ -354,7 +357,8 @@ class Run:
         LOS error ``(n, runs, 2)``, µrad (cross-elevation "azimuth", elevation); a
         diverged run's rows from its divergence on are not meaningful.
     ``status``
-        Per run ``"ok"`` or ``"diverged"``; ``diverged_at_s`` the time (or ``None``).
+        Per run ``"ok"``, ``"diverged"`` or ``"unstable_linear"`` (:class:`RunMetrics`);
+        ``diverged_at_s`` the time (or ``None``).
     ``metrics``
         Per run a :class:`RunMetrics`; :meth:`metrics_dict` is ``metrics.json``.
     """
@@ -383,8 +387,9 @@ class Run:
 
     @property
     def status(self) -> tuple[str, ...]:
-        _ = self._runs  # the metrics may end a run (non-finite metrics are a divergence)
-        return tuple("ok" if s < 0 else "diverged" for s in self.result.status)
+        # from the metrics: they may end a run (non-finite metrics are a divergence), and a run
+        # with an unstable linear loop (controller.allow_unstable) is "unstable_linear"
+        return tuple(r["status"] for r in self._runs)
 
     @property
     def diverged_at_s(self) -> tuple[float | None, ...]:
@@ -444,7 +449,7 @@ class Run:
         doc: dict = {
             "scenario": scn.name,
             "seed": scn.seed,
-            "status": "ok" if all(r["status"] == "ok" for r in runs) else "diverged",
+            "status": overall_status([r["status"] for r in runs]),
         }
         doc["loop_warnings"] = self.loop_warnings
         if one:

@@ -335,9 +335,14 @@ def sweep(
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")
-    diverged = [r for r in rows if r["status"] != "ok"]
-    if diverged:  # exit 1, as a diverged run: some point of this sweep has a seed that diverged
+    diverged = [r for r in rows if r["status"] == "diverged"]
+    unstable = [r for r in rows if r["status"] not in ("ok", "diverged")]
+    if diverged:
         console.print(f"[red]{len(diverged)} of {len(rows)} points diverged[/red] (status diverged in the store)")
+    if unstable:
+        console.print(f"[red]{len(unstable)} of {len(rows)} points ran with an unstable linear loop[/red] (status "
+                      "unstable_linear in the store: controller.allow_unstable)")  # fmt: skip
+    if diverged or unstable:  # exit 1, as a diverged run: a point of this sweep is not ok
         raise typer.Exit(1)
 
 

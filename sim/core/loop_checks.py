@@ -1,11 +1,17 @@
 """How far to trust a run's linear loop: margins, stability, and the confidence of its predictions.
 
 * :func:`loop_warnings`: per axis, a warning when the designed (or given) linear loop is
-  unstable, not asymptotically stable, or has a phase margin under :data:`PM_MIN_DEG` or a
-  gain margin under :data:`GM_MIN_DB` (either way: :func:`_gm_low`).  Printed loudly by the run and compare tables and
+  unstable, not asymptotically stable, has no gain crossover (it never closes), or has a
+  phase margin under :data:`PM_MIN_DEG` or a gain margin under :data:`GM_MIN_DB` (either
+  way: :func:`_gm_low`).  Printed loudly by the run and compare tables and
   stored as ``loop_warnings`` in ``metrics.json``.
 * :func:`linear_model_stable`: whether a ``(lin ...)`` figure from the axis' linear model is
   a prediction at all (an unstable linear model predicts nothing; its figures are dropped).
+* :func:`refuse_unstable`: a loop whose linear model is UNSTABLE (a closed-loop pole
+  outside the unit circle; the denoiser and every block are in the model) is refused up
+  front, naming the key, the pole and its frequency, unless ``controller.allow_unstable``
+  is true; then the run goes ahead and its status is :data:`UNSTABLE_STATUS`
+  (:func:`unstable_reason` says why), never ``ok``.
 * :func:`low_confidence_reasons`: why an axis' predictions are of low confidence: Coulomb
   friction whose equivalent viscous friction is more than :data:`FRICTION_RATIO` times the
   viscous and back-EMF terms together (the random-input describing function then carries
@@ -19,7 +25,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 __all__ = [
+    "UNSTABLE_STATUS",
+    "FINISHED",
+    "overall_status",
+    "unstable_poles",
+    "refuse_unstable",
+    "unstable_reason",
     "PM_MIN_DEG",
     "GM_MIN_DB",
     "FRICTION_RATIO",
@@ -36,6 +50,10 @@ GM_MIN_DB = 6.0
 #: viscous and back-EMF terms together.
 FRICTION_RATIO = 3.0
 _TOL = 1e-9
+#: The status of a run that finished with an unstable linear loop (``controller.allow_unstable``).
+UNSTABLE_STATUS = "unstable_linear"
+#: The statuses of a run that finished (its metrics are computed); ``diverged`` is the other.
+FINISHED = ("ok", UNSTABLE_STATUS)
 
 
 def _unstable_poles(loop: Any, rep: Any) -> tuple[list[complex], list[complex]]:
@@ -47,6 +65,72 @@ def _unstable_poles(loop: Any, rep: Any) -> tuple[list[complex], list[complex]]:
     cable = float(getattr(loop.plant, "stiffness_nm_per_rad", 0.0)) > 0
     on = [q for q in rep.poles_z if abs(abs(q) - 1.0) <= _TOL and not (cable and abs(q - 1.0) <= 1e-6)]
     return outside, on
+
+
+def overall_status(statuses: list[str]) -> str:
+    """The status of a batch (``metrics.json``'s top ``status``, a sweep point's): ``diverged``
+    if a run diverged, else :data:`UNSTABLE_STATUS` if a run has it, else ``ok``."""
+    if "diverged" in statuses:
+        return "diverged"
+    return UNSTABLE_STATUS if UNSTABLE_STATUS in statuses else "ok"
+
+
+def unstable_poles(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, complex]:
+    """Per axis whose linear closed loop is unstable, its pole farthest outside the unit
+    circle (``z``); axes with every pole inside or on it are absent."""
+    out = {}
+    for axis, rep in reports.items():
+        outside, _on = _unstable_poles(loops[axis], rep)
+        if outside:
+            out[axis] = complex(max(outside, key=abs))
+    return out
+
+
+def _pole_text(q: complex, control_hz: float) -> str:
+    """``s=+205+969j rad/s (154 Hz; it grows e-fold every 4.88 ms)`` for a pole ``z = q``."""
+    s = complex(np.log(q)) * control_hz
+    f = abs(s.imag) / (2 * math.pi)
+    freq = f"{f:.4g} Hz" if f > 0 else "a real pole, 0 Hz"
+    return f"s={s.real:+.4g}{s.imag:+.4g}j rad/s ({freq}; it grows e-fold every {1 / s.real:.3g} s)"
+
+
+_FIX = "lower the gains (or design them with controller.closed_loop)"
+
+
+def refuse_unstable(
+    loops: dict[str, Any], reports: dict[str, Any], allow: bool, file: Any, key: str, how: str = "", fix: str = _FIX
+) -> None:
+    """Refuse (:class:`models.base.errors.ScenarioError` against ``file`` and ``key``) the
+    first axis whose linear loop is unstable (:func:`unstable_poles`), unless ``allow``
+    (``controller.allow_unstable``).  ``how`` says where the gains come from, ``fix`` what
+    to do."""
+    from models.base.errors import ScenarioError
+
+    bad = unstable_poles(loops, reports)
+    if allow or not bad:
+        return
+    axis, q = next(iter(bad.items()))
+    rep, loop = reports[axis], loops[axis]
+    raise ScenarioError(
+        file,
+        key,
+        f"the {axis} loop is UNSTABLE with kp={rep.kp:.4g}, ki={rep.ki:.4g}{how}: its linear model (plant, gyro, "
+        f"denoiser and every block) has a closed-loop pole at {_pole_text(q, loop.control_hz)}, |z|={abs(q):.4g}; "
+        f"{fix}, or set controller.allow_unstable: true to run it anyway (its status is then {UNSTABLE_STATUS}, "
+        "exit code 1)",
+    )
+
+
+def unstable_reason(loops: dict[str, Any], reports: dict[str, Any]) -> str:
+    """Why a run's status is :data:`UNSTABLE_STATUS` ("" when every linear loop is stable)."""
+    bad = unstable_poles(loops, reports)
+    parts = [f"{axis}: pole at {_pole_text(q, loops[axis].control_hz)}" for axis, q in bad.items()]
+    if not parts:
+        return ""
+    return (
+        "the linear loop is UNSTABLE (" + "; ".join(parts) + "), run as controller.allow_unstable asks: the "
+        "figures are not those of a working loop"
+    )
 
 
 def linear_model_stable(loop: Any, rep: Any) -> bool:
@@ -87,6 +171,12 @@ def loop_warnings(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, l
             w.append(
                 f"{axis}: the linear loop is not asymptotically stable (pole z={on[0]:.6g} on the unit "
                 "circle); no (lin ...) figure is given"
+            )
+        if not outside and not math.isfinite(float(rep.crossover_hz)):
+            w.append(
+                f"{axis}: the linear loop has NO gain crossover (|L| never crosses 1 below Nyquist): the loop does not "
+                "close (a denoiser that passes nothing of the gyro, gains near 0), so the run is in effect an open "
+                "loop; no bandwidth or phase margin is given"
             )
         low = [f"PM {pm:.1f}° < {PM_MIN_DEG:g}°"] if math.isfinite(pm) and pm < PM_MIN_DEG else []
         if _gm_low(gm):

@@ -45,6 +45,7 @@ from models.motor import resolve_motor
 from sim.core import kernel
 from sim.core.limits import check_latency
 from sim.core.loaded_files import check_profile_csv, compile_model, read_model_file
+from sim.core.loop_checks import refuse_unstable
 from sim.core.scenario import Scenario
 
 __all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
@@ -246,6 +247,8 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
                 reports[axis] = loop.report()
         # else: gains to be pinned (design=False), no report of the zero-gain placeholder
         loops[axis] = loop
+    if ctl.closed_loop is None:  # given gains (a design that is unstable is refused above)
+        refuse_unstable(loops, reports, ctl.allow_unstable, file, "controller.gains")
     out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
     out.__dict__["model"] = model  # compiled once, above
     return out
@@ -263,8 +266,11 @@ def pin_gains(resolved: Resolved, gains_from: Resolved) -> Resolved:
     blocks = tuple(pi if b.name == "pi" else b for b in resolved.blocks)
     loops = {a: _replace(lp, blocks=blocks) for a, lp in resolved.loops.items()}
     reports = {a: lp.report() for a, lp in loops.items()}
-    gains = {a: PIGains(kp=lp.kp, ki=lp.ki) for a, lp in loops.items()}
     scn = resolved.scenario
+    how = " (the gains designed for the reference configuration and pinned here)"
+    fix = "design this configuration's own gains (override a controller key in it, e.g. controller.closed_loop)"
+    refuse_unstable(loops, reports, scn.controller.allow_unstable, resolved.file, "controller.gains", how, fix)
+    gains = {a: PIGains(kp=lp.kp, ki=lp.ki) for a, lp in loops.items()}
     ctl = scn.controller.model_copy(update={"closed_loop": None, "gains": gains})
     scn = scn.model_copy(update={"controller": ctl})
     return resolved.replace(scenario=scn, blocks=blocks, loops=loops, reports=reports)

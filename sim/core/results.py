@@ -11,7 +11,7 @@ import numpy as np
 # Metrics whose predictions controllers.predict supplies (drift_rms_urad_per_s is the RMS over
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
-from sim.core.loop_checks import linear_model_stable, low_confidence_reasons
+from sim.core.loop_checks import UNSTABLE_STATUS, linear_model_stable, low_confidence_reasons, unstable_reason
 from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
@@ -175,6 +175,7 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
     if ok_len:
         _non_finite_is_divergence(res, met)
     out = []
+    unstable = unstable_reason(res.built.loops, res.built.reports)  # allowed: controller.allow_unstable
     for i, seed in enumerate(res.seeds):
         if res.status[i] >= 0:
             status = {
@@ -182,6 +183,8 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
                 "time_s": float(res.status[i] / scn.control_hz),
                 "reason": res.reasons.get(i, "diverged"),
             }
+        elif unstable:
+            status = {"status": UNSTABLE_STATUS, "reason": unstable}
         else:
             status = {"status": "ok"}
         axes = {}

@@ -160,9 +160,12 @@ def compare_main(
     for line in compare_footnotes(cr):
         console.print(line)
     diverged = [
-        (d, m["seed"], m.get("reason", "")) for d, r in cr.runs.items() for m in r.metrics if m["status"] != "ok"
+        (d, m["seed"], m["status"], m.get("reason", ""))
+        for d, r in cr.runs.items()
+        for m in r.metrics
+        if m["status"] != "ok"
     ]
-    for d, s, why in diverged:
-        console.print(f"[red]{d} seed {s} diverged[/red]: {why}")
+    for d, s, status, why in diverged:
+        console.print(f"[red]{d} seed {s} {status}[/red]: {why}")
     console.print(f"wrote {out}/compare.csv, summary.json, los_psd.png, jitter_box.png, recording.rrd")
     return 1 if diverged else 0

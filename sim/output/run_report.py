@@ -36,7 +36,8 @@ def check_run_command(resolved, n_seeds: int = 1) -> None:
 
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
-    """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
+    """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged or
+    ``unstable_linear``)."""
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
@@ -55,8 +56,10 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     for line in footnotes(runs, warnings):
         console.print(line)
     for r in run.metrics:
-        if not r.ok:
+        if r.status == "diverged":
             console.print(f"[red]seed {r.seed} diverged[/red] at t = {r.time_s:.4f} s: {r.reason}")
+        elif not r.ok:
+            console.print(f"[bold red]seed {r.seed}: status {r.status}[/]: {r.reason}")
     for a in AXES:
         r = run.resolved.reports[a]
         console.print(

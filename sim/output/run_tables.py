@@ -15,6 +15,7 @@ import math
 import numpy as np
 from rich.table import Table
 
+from sim.core.loop_checks import FINISHED, UNSTABLE_STATUS
 from sim.core.trace import AXES
 from sim.studies.stats import mean_ci
 
@@ -51,9 +52,19 @@ def _loop_cell(warnings: dict[str, list[str]] | None, axis: str) -> str:
         return "ok"
     if any("UNSTABLE" in w for w in ws):
         return "[bold red]UNSTABLE[/]"
+    if any("NO gain crossover" in w for w in ws):
+        return "[bold red]open loop ![/]"
     if any("nearly unstable" in w for w in ws):
         return "[bold red]near-unstable ![/]"
     return "[bold red]warning ![/]"
+
+
+def _status_cell(r: dict) -> str:
+    if r["status"] == "ok":
+        return "ok"
+    if r["status"] == UNSTABLE_STATUS:
+        return "[bold red]UNSTABLE (linear)[/]"
+    return f"[red]diverged at {r['time_s']:.3f} s[/red]"
 
 
 def _pred_text(m: dict, key: str, low: bool) -> str:
@@ -81,7 +92,7 @@ def metrics_table(name: str, runs: list[dict], warnings: dict[str, list[str]] | 
     status = []
     for r in runs:
         # the reason is too long for a cell: run_and_write prints it under the table
-        cell = "ok" if r["status"] == "ok" else f"[red]diverged at {r['time_s']:.3f} s[/red]"
+        cell = _status_cell(r)
         status += [cell] * len(AXES)
     t.add_row("status", *status)
     if warnings is not None:
@@ -100,13 +111,15 @@ def metrics_table(name: str, runs: list[dict], warnings: dict[str, list[str]] | 
 def summary_table(name: str, runs: list[dict], warnings: dict[str, list[str]] | None = None) -> Table:
     """Per metric and axis, mean ± 95 % CI half-width over the runs that finished (and the
     linear-model figure of the first of them), with the number of runs diverged."""
-    ok = [r for r in runs if r["status"] == "ok"]
+    ok = [r for r in runs if r["status"] in FINISHED]
     t = Table(title=f"losim · {name} · {len(runs)} seeds: mean ± 95 % CI over the {len(ok)} that finished")
     t.add_column("metric")
     for axis in AXES:
         t.add_column(axis, justify="right")
     div = len(runs) - len(ok)
-    cell = f"{len(ok)} ok" + (f", [red]{div} diverged[/red]" if div else ", 0 diverged")
+    n_uns = sum(r["status"] == UNSTABLE_STATUS for r in ok)
+    cell = f"{len(ok) - n_uns} ok" + (f", [red]{div} diverged[/red]" if div else ", 0 diverged")
+    cell += f", [bold red]{n_uns} UNSTABLE (linear)[/]" if n_uns else ""
     t.add_row("status", *[cell] * len(AXES))
     if warnings is not None:
         t.add_row("loop", *[_loop_cell(warnings, axis) for axis in AXES])

@@ -228,13 +228,16 @@ def run_configs(
     ref = reference if reference is not None else next(iter(configs))
     design_from = configs[ref] if design_from is None else design_from
 
-    def named(name: str, fn):
+    def named(name: str, fn, own: bool = False):
+        """``fn()``; its refusal names the configuration (in the configs file; with
+        ``--denoisers``, in the scenario when it is the configuration's ``own`` doing)."""
         try:
             return fn()
         except ScenarioError as exc:
-            if configs_file is None:
+            if configs_file is None and not own:
                 raise
-            raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
+            where = configs_file if configs_file is not None else exc.file
+            raise ScenarioError(where, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
 
     base = named(ref, lambda: resolve(load_scenario(path, sets + design_from), path))
     seeds = [scn0.seed + i for i in range(n_seeds)]
@@ -245,9 +248,9 @@ def run_configs(
             continue
         scn = named(name, lambda over=over: load_scenario(path, sets + over))
         if designs_gains(over):
-            builds[name] = (named(name, lambda scn=scn: resolve(scn, path)), "designed")
+            builds[name] = (named(name, lambda scn=scn: resolve(scn, path), own=True), "designed")
         else:
-            builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base)), "pinned")
+            builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base), own=True), "pinned")
     # every configuration's batch is held until the summary: refuse up front what cannot fit
     check_run(base, n_seeds * len(builds), full_record)
     runs: dict[str, ConfigRun] = {}

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from controllers.freq import bandwidth_peak, freq_resp, margins_from_data, phasors, sine_grid
+from controllers.freq import bandwidth_peak, closed_loop_figures, freq_resp, margins_from_data, phasors, sine_grid
 from filters.simple import NoneDenoiser
 from sim.core.resolve import Resolved, resolve
 from sim.core.runner import simulate
@@ -84,7 +84,7 @@ def identify_denoiser(
         k = loop0.egain * loop0.amp_gain()
         c = freq_resp(loop0.pi_ss(), 2 * np.pi * dense)
         tcl = freq_resp(p_true, 2 * np.pi * dense) * k * c / (1 + l_dense)
-        fig.update(bandwidth_peak(dense, tcl))
+        fig.update(closed_loop_figures(bandwidth_peak(dense, tcl), fig))
         out[axis] = {"f_hz": freqs, "D": d, **fig}
     return out
 

@@ -53,6 +53,7 @@ from models.base.schema import StrictModel, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
 from sim.core.limits import estimate_run_bytes
+from sim.core.loop_checks import FINISHED, overall_status
 from sim.core.outdir import check_out_dir, ensure_output_dir, existing_ancestor
 from sim.core.trace import AXES
 from sim.studies.executors import LocalPool, RayTasks, check_memory
@@ -306,7 +307,7 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
         mets = run_metrics(simulate(built, [scn.seed + i for i in range(job.n_seeds)]), predict=False)
     except ScenarioError as exc:
         return exc
-    ok = [m for m in mets if m["status"] == "ok"]
+    ok = [m for m in mets if m["status"] in FINISHED]
     axes: dict[str, dict] = {}
     for axis in AXES:
         axes[axis] = {}
@@ -321,10 +322,12 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
             axes[axis][met] = {"mean": mean, "ci95": half}
     return {
         "point_id": job.point_id,
-        "status": "ok" if len(ok) == len(mets) else "diverged",
+        "status": overall_status([m["status"] for m in mets]),
         "n_seeds": job.n_seeds,
         "n_ok": len(ok),
-        "diverged": [{k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] != "ok"],
+        "diverged": [
+            {k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] == "diverged"
+        ],
         "axes": axes,
         "denoiser": job.denoiser,
         "overrides": list(job.overrides),
