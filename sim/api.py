@@ -289,6 +289,9 @@ class RunMetrics:
     #: Per axis whose predictions are of low confidence, ``{"level": "low", "reasons": [...]}``
     #: (``sim.core.loop_checks.low_confidence_reasons``); axes of normal confidence are absent.
     predicted_confidence: dict | None = None
+    #: Why the linear model gave no predictions for this run (it failed after the run: the
+    #: run's own metrics are kept), or None.
+    prediction_unavailable: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -311,16 +314,20 @@ class RunMetrics:
             time_s=d.get("time_s"),
             reason=d.get("reason"),
             predicted_confidence=d.get("predicted_confidence"),
+            prediction_unavailable=d.get("prediction_unavailable"),
             **{a: AxisMetrics.from_dict(d["axes"][a]) for a in AXES},
         )
 
     def as_dict(self) -> dict:
         """As one element of ``metrics.json``'s ``runs``."""
         d: dict = {"seed": self.seed, "status": self.status}
-        if not self.ok:
+        if self.status == "diverged":
             d["time_s"] = self.time_s
+        if not self.ok:
             d["reason"] = self.reason
         d["axes"] = {a: getattr(self, a).as_dict() for a in AXES}
+        if self.prediction_unavailable:
+            d["prediction_unavailable"] = self.prediction_unavailable
         if self.predicted_confidence:
             d["predicted_confidence"] = self.predicted_confidence
         return d

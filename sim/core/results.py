@@ -16,7 +16,7 @@ from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
 
-__all__ = ["run_metrics", "write_json", "predictions", "predictions_with_confidence"]
+__all__ = ["run_metrics", "write_json", "predictions", "predictions_with_confidence", "predictions_or_reason"]
 
 
 def _clean(x):
@@ -52,16 +52,33 @@ def predictions_with_confidence(res: SimResult) -> tuple[dict[str, dict[str, flo
     only the noise density; held or not), there is no gyro bandwidth filter, and no base
     motion or command adds to the rate error.
     """
+    out, conf, _why = predictions_or_reason(res)
+    return out, conf
+
+
+def predictions_or_reason(res: SimResult) -> tuple[dict[str, dict[str, float]], dict[str, list[str]], str]:
+    """:func:`predictions_with_confidence` and why the predictions are unavailable ("" when
+    they are not): a prediction never loses the run's result, so any failure of the linear
+    model after the run (a python-control error such as "algebraic loop detected", a
+    singular system, an overflow, a non-finite jitter) leaves no predictions and its reason,
+    which ``metrics.json`` records as ``prediction_unavailable``."""
     b = res.built
     out: dict[str, dict[str, float]] = {a: {} for a in AXES}
-    general = _general_predictions(res, out)
-    _closed_forms(res, out)
-    conf = _confidence(b, general)
+    try:
+        with np.errstate(all="ignore"):
+            general = _general_predictions(res, out)
+            _closed_forms(res, out)
+            conf = _confidence(b, general)
+    except Exception as exc:  # noqa: BLE001 - any failure: the run's own result is kept
+        why = " ".join(str(exc).split())[:200]
+        return {a: {} for a in AXES}, {}, f"{type(exc).__name__}: {why}" if why else type(exc).__name__
+    bad = [a for a in AXES if "jitter_rms_urad" in out[a] and not math.isfinite(out[a]["jitter_rms_urad"])]
     for axis in AXES:
-        if not linear_model_stable(b.loops[axis], b.reports[axis]):
+        if not linear_model_stable(b.loops[axis], b.reports[axis]) or axis in bad:
             out[axis].clear()
             conf[axis] = []
-    return out, conf
+    why = f"the linear model's figures are not finite on {', '.join(bad)} (they overflow float64)" if bad else ""
+    return out, conf, why
 
 
 def _confidence(b, general) -> dict[str, list[str]]:
@@ -129,13 +146,14 @@ def _general_predictions(res: SimResult, out: dict[str, dict[str, float]]):
         return None
     if n_done != scn.n_ticks:
         b = replace(b, scenario=scn.model_copy(update={"duration_s": n_done / scn.control_hz}))
-    try:
-        pred = predict_built(b)
-    except (ValueError, np.linalg.LinAlgError):  # a prediction must never fail a run
-        return None
+    pred = predict_built(b)  # a failure is predictions_or_reason's to record
     if not pred.applies:
         return None
     for axis, ap in pred.axes.items():
+        jit = ap.metrics.get("jitter_rms_urad")
+        if jit is not None and not math.isfinite(jit):
+            out[axis]["jitter_rms_urad"] = float(jit)  # an overflow: predictions_or_reason says so
+            continue
         for k in GENERAL_KEYS:
             v = ap.metrics.get(k)
             if v is not None and math.isfinite(v):
@@ -171,7 +189,7 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
                 mt.window_s,
                 mt.exposure_s,
             )
-    pred, conf = predictions_with_confidence(res) if predict else ({axis: {} for axis in AXES}, {})
+    pred, conf, unavailable = predictions_or_reason(res) if predict else ({axis: {} for axis in AXES}, {}, "")
     if ok_len:
         _non_finite_is_divergence(res, met)
     out = []
@@ -196,6 +214,8 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
                 d["predicted"] = dict(pred[axis])
             axes[axis] = d
         run = {"seed": seed, **status, "axes": axes}
+        if unavailable:
+            run["prediction_unavailable"] = unavailable
         low = {a: conf[a] for a in AXES if conf.get(a) and pred[a]}
         if low:  # beside the axes: their keys are the metrics (and "predicted")
             run["predicted_confidence"] = {a: {"level": "low", "reasons": r} for a, r in low.items()}

@@ -156,4 +156,7 @@ def footnotes(runs: list[dict], warnings: dict[str, list[str]] | None = None) ->
             seen.setdefault(axis, c["reasons"])
     for axis, reasons in seen.items():
         out.append(f"(lin? …) {axis}: low confidence: " + "; ".join(reasons))
+    why = next((r["prediction_unavailable"] for r in runs if r.get("prediction_unavailable")), None)
+    if why:
+        out.append(f"[bold red]prediction unavailable[/]: {why} (the run's own metrics are kept)")
     return out

@@ -19,6 +19,7 @@ DIVERGE = [
     "motor.amplifier.supply_v=1e4",
     "controller.closed_loop=null",
     "controller.gains={azimuth: {kp: 1e4, ki: 0}, elevation: {kp: 1e4, ki: 0}}",
+    "controller.allow_unstable=true",  # an unstable linear loop is refused up front without it
 ]
 
 

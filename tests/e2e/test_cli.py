@@ -358,7 +358,9 @@ def test_yaml_tag_builds_nothing(bad_results) -> None:
 
 
 def _gains(kp: float) -> str:
-    return f"controller.gains={{azimuth: {{kp: {kp}, ki: 0}}, elevation: {{kp: {kp}, ki: 0}}}}"
+    """Gains on both axes; an unstable loop is allowed to run (else it is refused up front)."""
+    gains = f"gains: {{azimuth: {{kp: {kp}, ki: 0}}, elevation: {{kp: {kp}, ki: 0}}}}"
+    return f"controller={{{gains}, allow_unstable: true}}"
 
 
 def test_diverging_loop_exit_1_with_status(tmp_path, home) -> None:

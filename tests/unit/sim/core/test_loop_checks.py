@@ -10,8 +10,10 @@ import math
 import pytest
 from rich.console import Console
 
+from models.base.errors import ScenarioError
 from sim import api
 from sim.core.loop_checks import linear_model_stable, loop_warnings, low_confidence_reasons
+from sim.core.resolve import resolve_pinned
 from sim.output.run_tables import footnotes, metrics_table
 from tests.paths import ROOT
 
@@ -40,8 +42,31 @@ def near_unstable():
 
 @pytest.fixture(scope="module")
 def unstable():
-    """kp 420 on the azimuth: a closed-loop pole at |z| = 1.05 (PM -11 deg)."""
-    return api.simulate(api.resolve(QUICK, [*SHORT, *gains(420.0)]), 1, full_record=False)
+    """kp 420 on the azimuth: a closed-loop pole at |z| = 1.05 (PM -11 deg), run as
+    ``controller.allow_unstable`` asks."""
+    sets = [*SHORT, *gains(420.0), "controller.allow_unstable=true"]
+    return api.simulate(api.resolve(QUICK, sets), 1, full_record=False)
+
+
+def test_an_unstable_loop_is_refused_up_front_naming_the_key_and_the_pole() -> None:
+    with pytest.raises(ScenarioError) as err:
+        api.resolve(QUICK, [*SHORT, *gains(420.0)])
+    e = err.value
+    assert e.key == "controller.gains"
+    assert "azimuth loop is UNSTABLE with kp=420" in e.message
+    assert "s=+51.5" in e.message and "129.1 Hz" in e.message  # the pole, its frequency
+    assert "controller.allow_unstable: true" in e.message  # how to proceed
+
+
+def test_pinned_gains_that_make_a_loop_unstable_are_refused_as_the_configuration() -> None:
+    ref = api.resolve(QUICK, SHORT)
+    scn = api.load(QUICK, [*SHORT, "denoiser={name: lowpass, params: {cutoff_hz: 2}}"])
+    with pytest.raises(ScenarioError, match="pinned here.*UNSTABLE|UNSTABLE.*pinned here") as err:
+        resolve_pinned(scn, QUICK, ref)
+    assert err.value.key == "controller.gains"
+    low2 = [*SHORT, "denoiser={name: lowpass, params: {cutoff_hz: 2}}", "controller.allow_unstable=true"]
+    b = resolve_pinned(api.load(QUICK, low2), QUICK, ref)  # allowed: resolved, and unstable
+    assert not linear_model_stable(b.loops["azimuth"], b.reports["azimuth"])
 
 
 def test_a_designed_loop_has_no_warning() -> None:
@@ -82,10 +107,17 @@ def test_an_unstable_linear_model_predicts_nothing(unstable) -> None:
     assert run.metrics[0].azimuth.predicted is None
     doc = run.metrics_dict()
     assert any("UNSTABLE" in w for w in doc["loop_warnings"])
+    # allowed, never "ok": the status says so, with the pole, in metrics.json and the table
+    assert doc["status"] == "unstable_linear" and run.status == ("unstable_linear",) and not run.ok
+    assert "azimuth: pole at s=+51.5" in doc["reason"] and "allow_unstable" in doc["reason"]
+    assert not run.metrics[0].ok and run.metrics[0].status == "unstable_linear"
+    rep = run.resolved.reports["azimuth"]
+    assert math.isnan(rep.bandwidth_hz)  # no closed-loop bandwidth of an unstable loop
     text = render(metrics_table("q", run.metrics_list(), loop_warnings(run.resolved.loops, run.resolved.reports)))
     jit = next(line for line in text.splitlines() if line.startswith("│ jitter RMS"))
     assert jit.count("(lin") == 1  # the elevation's only
     assert "UNSTABLE" in next(line for line in text.splitlines() if line.startswith("│ loop"))
+    assert "UNSTABLE (linear)" in next(line for line in text.splitlines() if line.startswith("│ status"))
 
 
 def test_coulomb_dominant_predictions_are_marked_low_confidence() -> None:
