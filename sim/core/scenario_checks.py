@@ -13,11 +13,17 @@ key, the value, the limit and why (the CLI prints it as one line, exit code 2):
   longer than the window, and a run whose part after the warm-up holds one window plus
   :data:`RW_EXTRA_TICKS` (the LOS random walk's variance at lag ``window_s`` needs two
   differences), so every metric of ``sim.core.metrics`` is computed from real data;
-* **periodic inputs** against the Nyquist frequency of the rate they are evaluated at:
-  command sines, base-rate and vibration sines and the start of a PSD table at the control
-  rate (they are commands of the control ticks); the gyro's bandwidth at the physics rate
-  (its noise is generated there); a structural mode below ``physics_hz / pi`` (its stiffness
-  is integrated explicitly: beyond that the integration is unstable);
+* **frequencies**: each is > 0 (the schema) and at most the Nyquist frequency of the rate
+  that samples it: command sines, base-rate and vibration sines (below it) and every row of
+  a PSD table (at most it) at the control rate (they are commands of the control ticks);
+  the gyro's bandwidth at the physics rate (its noise is generated there); a structural
+  mode below ``physics_hz / pi`` (its stiffness is integrated explicitly: beyond that the
+  integration is unstable); a denoiser's or an optional block's ``cutoff_hz`` and
+  ``frequency_hz`` at the control rate (the filters refuse it too).  And each acts within
+  the run: a sine, a PSD band, a gyro bandwidth, a cutoff or notch that completes fewer
+  than :data:`MIN_CYCLES` cycles in ``duration_s`` has no effect within it and is refused
+  (with the input that does what was meant: a command step for a constant rate, the
+  profile CSV for a slow base rate);
 * **the rate command**: each step and sine starts within the run (else it never acts), and
   its peak on each axis stays within the gyro's range and ``metrics.divergence_rate_dps``
   (beyond either the loop cannot follow it, or following it is the divergence criterion);
@@ -47,6 +53,7 @@ __all__ = [
     "MIN_WINDOW_TICKS",
     "MIN_EXPOSURE_TICKS",
     "RW_EXTRA_TICKS",
+    "MIN_CYCLES",
     "check_scenario",
     "check_record_index",
     "min_duration_s",
@@ -58,6 +65,16 @@ MIN_WINDOW_TICKS: int = 3
 MIN_EXPOSURE_TICKS: int = 2
 #: Ticks beyond one window that the LOS random walk needs (2 differences at lag window_s).
 RW_EXTRA_TICKS: int = 2
+#: Fewest cycles a periodic input (a sine, a PSD band's top, a filter corner) completes in
+#: ``duration_s``: below it, it cannot act within the run (a sine of 1e-300 Hz is a constant 0).
+MIN_CYCLES: float = 1e-6
+
+#: What to use instead of a periodic input too slow to act, by where it is.
+_SLOW_HINT = {
+    "command": "for a constant rate command use a step (command.steps)",
+    "base rate": "for a constant or slowly varying base rate use a rate history (disturbance.base_rate.profile_csv)",
+    "base velocity": "a linear vibration has no constant form (a constant acceleration is not a vibration); remove it",
+}
 
 
 def _refuse(key: str, message: str) -> NoReturn:
@@ -182,15 +199,26 @@ def _check_periodic(scn: Scenario, gyro: GyroConfig) -> None:
                 f"{_s(f)} Hz is not below half the control rate ({_s(nyq)} Hz): {what} is evaluated at the control "
                 "ticks, where a sine at or above that frequency is an alias of a lower one",
             )
-    tables = [(f"disturbance.base_rate.random.{i}", c) for i, c in enumerate(d.base_rate.random)]
-    tables += [(f"disturbance.linear_vibration.random.{i}", c) for i, c in enumerate(d.linear_vibration.random)]
-    for key, c in tables:
+        _check_acts(scn, f"{key}.frequency_hz", f, f"a sine of {what}", _SLOW_HINT[what.removeprefix("the ")])
+    tables = [(f"disturbance.base_rate.random.{i}", c, "base rate") for i, c in enumerate(d.base_rate.random)]
+    vib = d.linear_vibration.random
+    tables += [(f"disturbance.linear_vibration.random.{i}", c, "base velocity") for i, c in enumerate(vib)]
+    for key, c, what in tables:
         if c.psd[0][0] >= nyq:
             _refuse(
                 f"{key}.psd",
                 f"the table starts at {_s(c.psd[0][0])} Hz, not below half the control rate ({_s(nyq)} Hz): "
                 "nothing of it can be commanded",
             )
+        over = [i for i, (f, _p) in enumerate(c.psd) if f > nyq]
+        if over:
+            _refuse(
+                f"{key}.psd.{over[0]}",
+                f"{_s(c.psd[over[0]][0])} Hz is above half the control rate ({_s(nyq)} Hz): the {what} is a command "
+                "of the control ticks, so the band above that is never generated; end the table at or below "
+                f"{_s(nyq)} Hz",
+            )
+        _check_acts(scn, f"{key}.psd", c.psd[-1][0], f"a PSD band of the {what} (its top row)", _SLOW_HINT[what])
     fp = scn.physics_hz
     if gyro.bandwidth_hz is not None and gyro.bandwidth_hz >= fp / 2.0:
         _refuse(
@@ -199,6 +227,15 @@ def _check_periodic(scn: Scenario, gyro: GyroConfig) -> None:
             f"({_s(fp / 2.0)} Hz): the gyro noise is generated at physics_hz, so the band above that would be "
             "missing; raise physics_hz above twice the bandwidth",
         )
+    if gyro.bandwidth_hz is not None:
+        _check_acts(
+            scn,
+            "gyro.bandwidth_hz",
+            gyro.bandwidth_hz,
+            f"the gyro's bandwidth{_preset(scn, 'bandwidth_hz')}",
+            "the gyro would pass nothing of the rate (the feedback is cut); give a real sensor's bandwidth, or none",
+        )
+    _check_filter_frequencies(scn, nyq)
     sm = scn.gimbal.structural_mode
     if sm is not None and sm.frequency_hz >= fp / math.pi:
         _refuse(
@@ -207,6 +244,49 @@ def _check_periodic(scn: Scenario, gyro: GyroConfig) -> None:
             "is integrated explicitly at the physics step, which is unstable for 2 pi f / physics_hz >= 2; "
             "raise physics_hz",
         )
+
+
+#: Parameters of a denoiser or an optional block that are a frequency of the loop's signal
+#: (a corner, a notch centre): sampled at the control rate.
+FREQUENCY_PARAMS = ("cutoff_hz", "frequency_hz")
+
+
+def _check_acts(scn: Scenario, key: str, f: float, what: str, hint: str) -> None:
+    """Refuse a frequency ``f`` that completes fewer than :data:`MIN_CYCLES` cycles in the run."""
+    cycles = f * scn.duration_s
+    if cycles < MIN_CYCLES:
+        _refuse(
+            key,
+            f"{_s(f)} Hz completes {cycles:.3g} cycles in duration_s ({_s(scn.duration_s)} s), fewer than "
+            f"{MIN_CYCLES:g}: {what} cannot act within the run; {hint}",
+        )
+
+
+def _check_filter_frequencies(scn: Scenario, nyq: float) -> None:
+    """A denoiser's and an optional block's corner or notch frequency (:data:`FREQUENCY_PARAMS`,
+    as given in the scenario): > 0, below the control rate's Nyquist frequency, and acting
+    within the run."""
+    given = [(f"denoiser.params.{k}", f"the denoiser's {k}", v) for k, v in scn.denoiser.params.items()]
+    for name, params in (scn.blocks or {}).items():
+        given += [(f"blocks.{name}.{k}", f"block {name}'s {k}", v) for k, v in (params or {}).items()]
+    for key, what, v in given:
+        if key.rsplit(".", 1)[-1] not in FREQUENCY_PARAMS or isinstance(v, bool) or not isinstance(v, int | float):
+            continue  # the filter's own schema refuses a value that is not a number
+        if not v > 0:
+            _refuse(key, f"{_s(v)} Hz: a frequency is > 0")
+        if v >= nyq:
+            _refuse(
+                key,
+                f"{_s(v)} Hz is not below half the control rate ({_s(nyq)} Hz), the rate the filter runs at: a "
+                "frequency at or above it is an alias of a lower one",
+            )
+        hint = (
+            "a notch that slow removes nothing within the run; remove it"
+            if key.endswith("frequency_hz")
+            else "a corner that slow passes nothing of its input within the run (it cuts the loop's feedback or "
+            "command); raise it, or remove the filter"
+        )
+        _check_acts(scn, key, float(v), what, hint)
 
 
 # ---------------------------------------------------------------------- rate command

@@ -231,6 +231,63 @@ REFUSED = [
         "gyro.startup_calibration_s",
         r"shorter than one gyro sample \(1/output_hz = 0\.001 s\)",
     ),
+    # frequencies: at most the Nyquist frequency of the rate that samples them, and acting
+    # within the run (MIN_CYCLES in duration_s, 2.5 s here: 4e-7 Hz is the boundary)
+    (
+        "base-psd-row-above-nyquist",
+        ["disturbance.base_rate.random=[{axis: roll, psd: [[1, 0.01], [10, 0.01], [501, 0.001]]}]"],
+        "disturbance.base_rate.random.0.psd.2",
+        r"501 Hz is above half the control rate \(500 Hz\).*never generated",
+    ),
+    (
+        "base-psd-band-too-slow",
+        ["disturbance.base_rate.random=[{axis: roll, psd: [[1e-12, 0.01], [3e-7, 0.01]]}]"],
+        "disturbance.base_rate.random.0.psd",
+        r"3e-07 Hz completes 7\.5e-07 cycles in duration_s \(2\.5 s\), fewer than 1e-06.*profile_csv",
+    ),
+    (
+        "base-sine-too-slow",
+        ["disturbance.base_rate.sines=[{axis: yaw, amplitude_dps: 1, frequency_hz: 1e-12}]"],
+        "disturbance.base_rate.sines.0.frequency_hz",
+        r"cannot act within the run.*profile_csv",
+    ),
+    (
+        "command-sine-too-slow",
+        [f"command.sines=[{_sine('azimuth', 1, 1e-9)}]"],
+        "command.sines.0.frequency_hz",
+        r"2\.5e-09 cycles.*use a step \(command\.steps\)",
+    ),
+    (
+        "vibration-sine-too-slow",
+        ["disturbance.linear_vibration.sines=[{axis: z, amplitude_mps2: 1, frequency_hz: 1e-9}]"],
+        "disturbance.linear_vibration.sines.0.frequency_hz",
+        r"cannot act within the run; a linear vibration has no constant form",
+    ),
+    ("gyro-bandwidth-too-slow", ["gyro.bandwidth_hz=1e-9"], "gyro.bandwidth_hz", r"would pass nothing of the rate"),
+    (
+        "lowpass-cutoff-too-slow",
+        ["denoiser={name: lowpass, params: {cutoff_hz: 1e-9}}"],
+        "denoiser.params.cutoff_hz",
+        r"corner that slow passes nothing",
+    ),
+    (
+        "lowpass-cutoff-at-nyquist",
+        ["denoiser={name: lowpass, params: {cutoff_hz: 500}}"],
+        "denoiser.params.cutoff_hz",
+        r"500 Hz is not below half the control rate \(500 Hz\)",
+    ),
+    (
+        "notch-too-slow",
+        ["denoiser={name: notch, params: {frequency_hz: 1e-9, width_hz: 1e-10}}"],
+        "denoiser.params.frequency_hz",
+        r"a notch that slow removes nothing",
+    ),
+    (
+        "prefilter-too-slow",
+        ["blocks={prefilter: {cutoff_hz: 1e-9}}"],
+        "blocks.prefilter.cutoff_hz",
+        r"corner that slow",
+    ),
 ]
 
 
@@ -268,6 +325,9 @@ ACCEPTED = [
     ("negative-bias-inside-range", ["gyro.bias_dps=[-299.9, 0]"]),
     ("calibration-of-one-sample", ["gyro.startup_calibration_s=0.0006"]),
     ("large-scale-factor-error", ["gyro.scale_factor_error_ppm=[-999999, 999999]"]),
+    ("base-psd-row-at-nyquist", ["disturbance.base_rate.random=[{axis: roll, psd: [[1, 0.01], [500, 0.01]]}]"]),
+    ("slowest-base-sine", ["disturbance.base_rate.sines=[{axis: yaw, amplitude_dps: 1, frequency_hz: 4e-7}]"]),
+    ("slowest-lowpass", ["denoiser={name: lowpass, params: {cutoff_hz: 4e-7}}"]),
 ]
 
 
