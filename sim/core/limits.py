@@ -31,6 +31,7 @@ __all__ = [
     "MAX_TICKS",
     "MAX_LATENCY_TICKS",
     "MEMORY_FRACTION",
+    "PROCESS_BYTES",
     "MemoryEstimate",
     "available_memory_bytes",
     "check_latency",
@@ -48,8 +49,15 @@ MAX_LATENCY_TICKS = 64
 #: Share of the available memory one run may plan to use.
 MEMORY_FRACTION = 0.8
 
+#: The resident memory of a losim process before its first run, bytes: Python with NumPy,
+#: SciPy, MuJoCo, numba, python-control, rerun and losim imported and a scenario resolved
+#: (measured 227-233 MB for ``losim run`` and ``losim compare`` on this machine), rounded up.
+PROCESS_BYTES = 240 * 2**20
 # bytes, measured on quickstart-like scenarios (tracemalloc and peak RSS), rounded up:
-_FIXED = 128 * 2**20  # the prediction's grids, MuJoCo's batch, the kernel's buffers
+#: What a run adds before its ticks count: the numba kernel's compile, MuJoCo's batch, the
+#: prediction's grids, the metrics' and the recording's buffers (a 2.5 s quickstart run grew
+#: by 182 MB from its resolve to its written output; peak RSS 415-437 MB in all).
+_FIXED = 192 * 2**20
 _PER_RUN_TICK = 8 * (2 + 6 + 12 + 64)  # gyro error, base motion (+ its synthesis), metrics' work arrays
 _PER_TICK = 16 + 1024  # the command; the recorded run's trace and its rerun columns (if recording)
 _PER_NOISE_SAMPLE = 128  # the gyro error's synthesis at the physics rate (one run and axis at a time)
@@ -76,6 +84,18 @@ def available_memory_bytes() -> int:
         return 2**63
 
 
+def _own_rss_bytes() -> int:
+    """This process's resident memory (``VmRSS`` of ``/proc/self/status``), bytes; 0 if unknown."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
 def check_latency(scn, latency_s: float, file: Path | None) -> None:
     """Refuse (:class:`ScenarioError`) a gyro latency of more than :data:`MAX_LATENCY_TICKS`
     control ticks, before the linear model is built; ``latency_s`` from the resolved gyro (a
@@ -94,12 +114,18 @@ def check_latency(scn, latency_s: float, file: Path | None) -> None:
 
 @dataclass(frozen=True)
 class MemoryEstimate:
-    """What a batch needs, bytes: ``total`` and ``parts`` by the scenario key that drives it."""
+    """What a batch needs, bytes: ``total`` (the process, :data:`PROCESS_BYTES`, the run's
+    fixed cost and its parts) and ``parts`` by the scenario key that drives it."""
 
     total: int
     parts: dict[str, int]
     n_ticks: int
     n_runs: int
+
+    @property
+    def variable(self) -> int:
+        """The parts that grow with the run (ticks, runs, calibration, latency), bytes."""
+        return int(sum(self.parts.values()))
 
 
 def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
@@ -128,7 +154,7 @@ def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
     if parts["physics_hz"] < parts["duration_s"]:  # the run's length drives both: name it
         parts = {"duration_s": run_part + noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
     parts["gyro.bandwidth_hz"] = warm
-    return MemoryEstimate(_FIXED + sum(parts.values()), parts, n, n_runs)
+    return MemoryEstimate(PROCESS_BYTES + _FIXED + sum(parts.values()), parts, n, n_runs)
 
 
 def warmup_samples(gyro, physics_hz: float) -> int:
@@ -143,9 +169,11 @@ def warmup_samples(gyro, physics_hz: float) -> int:
 
 def check_run(built, n_runs: int, full_record: bool, available: int | None = None) -> MemoryEstimate:
     """Refuse (:class:`ScenarioError`) a batch whose :func:`estimate_run_bytes` exceeds
-    :data:`MEMORY_FRACTION` of ``available`` (default :func:`available_memory_bytes`)."""
+    :data:`MEMORY_FRACTION` of ``available`` (default: :func:`available_memory_bytes` plus
+    this process's own resident memory, which the estimate counts in :data:`PROCESS_BYTES`
+    and ``MemAvailable`` no longer does)."""
     est = estimate_run_bytes(built, n_runs, full_record)
-    have = available_memory_bytes() if available is None else int(available)
+    have = available_memory_bytes() + _own_rss_bytes() if available is None else int(available)
     allowed = MEMORY_FRACTION * have
     if est.total > allowed:
         key = max(est.parts, key=est.parts.__getitem__)

@@ -94,6 +94,12 @@ def _s(x: float) -> str:
     return f"{x:.10g}"
 
 
+def _n(k: int) -> str:
+    """A count for a message: exact up to 10^12, else four significant digits (``%g``), so a
+    huge tick count stays one short word (it was a 301-digit integer)."""
+    return str(k) if abs(k) < 10**12 else f"{float(k):.4g}"
+
+
 def check_scenario(scn: Scenario, gyro: GyroConfig) -> None:
     """Refuse the first nonsense of ``scn`` (module docstring); ``gyro`` is its merged gyro."""
     _check_ticks(scn, gyro)  # first: every later check counts ticks
@@ -148,7 +154,7 @@ def _check_metrics(scn: Scenario) -> None:
     if m < MIN_WINDOW_TICKS:
         _refuse(
             "metrics.window_s",
-            f"{_s(mt.window_s)} s is {m} control tick(s) (1/control_hz = {_s(tick)} s); the jitter removes each "
+            f"{_s(mt.window_s)} s is {_n(m)} control tick(s) (1/control_hz = {_s(tick)} s); the jitter removes each "
             f"window's own least-squares line, which needs at least {MIN_WINDOW_TICKS} ticks: at least "
             f"{_s(MIN_WINDOW_TICKS * tick)} s",
         )
@@ -156,7 +162,7 @@ def _check_metrics(scn: Scenario) -> None:
     if me < MIN_EXPOSURE_TICKS:
         _refuse(
             "metrics.exposure_s",
-            f"{_s(mt.exposure_s)} s is {me} control tick(s) (1/control_hz = {_s(tick)} s); the exposure jitter "
+            f"{_s(mt.exposure_s)} s is {_n(me)} control tick(s) (1/control_hz = {_s(tick)} s); the exposure jitter "
             f"removes the mean over one exposure, which over fewer than {MIN_EXPOSURE_TICKS} ticks leaves "
             f"nothing: at least {_s(MIN_EXPOSURE_TICKS * tick)} s",
         )
@@ -173,10 +179,10 @@ def _check_metrics(scn: Scenario) -> None:
     if n - k0 < need:
         _refuse(
             "duration_s",
-            f"{_s(scn.duration_s)} s is {n} control ticks; after metrics.warmup_s ({k0} ticks) "
-            f"{max(n - k0, 0)} remain, and the metrics need at least {need}: one metrics.window_s of {m} ticks "
-            f"for the jitter and {RW_EXTRA_TICKS} more for the LOS random walk at lag window_s; duration_s must "
-            f"be at least {_s(min_duration_s(scn))} s",
+            f"{_s(scn.duration_s)} s is {_n(n)} control ticks; after metrics.warmup_s ({_n(k0)} ticks) "
+            f"{_n(max(n - k0, 0))} remain, and the metrics need at least {_n(need)}: one metrics.window_s of "
+            f"{_n(m)} ticks for the jitter and {RW_EXTRA_TICKS} more for the LOS random walk at lag window_s; "
+            f"duration_s must be at least {_s(min_duration_s(scn))} s",
         )
 
 

@@ -388,7 +388,8 @@ def run_sweep(
         if refusals:
             raise refusals[min(refusals)]
         if executor == "local" and built:  # every worker runs a point at once
-            need = max(estimate_run_bytes(b, cfg.seeds, False).total for b in built.values())
+            # WORKER_MB holds the process and a short run; the point adds what grows with it
+            need = max(estimate_run_bytes(b, cfg.seeds, False).variable for b in built.values())
             check_memory(n_workers, path, need)
         fault_point("sweep:validated")
         ensure_output_dir(out, [path])  # created and marked as losim's

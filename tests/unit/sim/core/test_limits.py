@@ -7,7 +7,7 @@ import io
 import pytest
 
 from models.base.errors import ScenarioError
-from sim.core.limits import MAX_LATENCY_TICKS, check_run, estimate_run_bytes
+from sim.core.limits import _FIXED, MAX_LATENCY_TICKS, PROCESS_BYTES, check_run, estimate_run_bytes
 from sim.core.resolve import resolve
 from sim.core.scenario import load_scenario
 from sim.output.progress import RunProgress
@@ -32,8 +32,8 @@ def test_estimate_grows_with_ticks_and_runs(built) -> None:
     assert four.total > one.total
     long = estimate_run_bytes(_built("duration_s=25"), 1, True)
     # ten times the ticks: about ten times the tick-proportional part
-    tick_part = one.total - 128 * 2**20
-    assert long.total - 128 * 2**20 == pytest.approx(10 * tick_part, rel=0.01)
+    tick_part = one.total - PROCESS_BYTES - _FIXED
+    assert long.total - PROCESS_BYTES - _FIXED == pytest.approx(10 * tick_part, rel=0.01)
 
 
 def test_refusal_names_the_key_the_estimate_and_the_machine(built) -> None:
