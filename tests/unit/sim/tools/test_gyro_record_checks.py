@@ -98,3 +98,45 @@ def test_fit_gyro_on_the_time_ramp_writes_nothing(record: Path) -> None:
             fitgyro.fit_gyro_main(record, column, FS, "dps", out)
     assert not out.exists()
     assert sorted(p.name for p in record.parent.iterdir()) == ["rec.csv"]
+
+
+def test_a_column_too_quiet_to_fit_is_refused(tmp_path: Path) -> None:
+    """Noise of 1e-200 deg/s (its squares underflow: the fit crashed with 'infs or NaNs' and
+    'math domain error'), subnormal values, and an all-NaN column: exit 2 naming the column."""
+    rng = np.random.default_rng(5)
+    k = np.arange(N)
+    for scale, tag in ((1e-200, r"deg/s\)"), (1e-310, r"deg/s \(subnormal values\)\)"), (1e-10, r"deg/s\)")):
+        f = _csv(tmp_path / "quiet.csv", {"t_s": k / FS, "gx_dps": scale * (1 + 0.5 * rng.standard_normal(N))})
+        says = rf"noise of .* deg/s .*{tag}, below 1e-09 deg/s: too small to fit"
+        with pytest.raises(ScenarioError, match=says) as e:
+            read_record(f, "gx_dps", FS, "dps")
+        assert e.value.key == "--column" and "'gx_dps'" in e.value.message
+    nan = _csv(tmp_path / "nan.csv", {"t_s": k / FS, "gx_dps": np.full(N, np.nan)})
+    with pytest.raises(ScenarioError, match=r"every value of column 'gx_dps' \(2000 data rows\) is not finite"):
+        read_record(nan, "gx_dps", FS, "dps")
+
+
+def test_the_sample_rate_is_bounded_and_a_failing_fit_is_one_line(tmp_path: Path) -> None:
+    f = _csv(tmp_path / "x.csv", {"gx_dps": 0.1 * np.random.default_rng(6).standard_normal(N)})
+    for hz in (1e300, 1e-300):
+        with pytest.raises(ScenarioError, match="outside the sane range") as e:
+            read_record(f, "gx_dps", hz, "dps")
+        assert e.value.key == "--sample-hz"
+    from sim.tools.denoise_signals import fit_ar2_floor
+    from sim.tools.gyro_record_checks import fit_failures
+
+    rec = read_record(f, "gx_dps", 1e12, "dps")  # within the bound; the AR(2) fit cannot start there
+    with pytest.raises(ScenarioError, match=r"at --sample-hz 1e\+12 cannot be fitted \(ValueError: math domain") as e:
+        with fit_failures(f, "gx_dps", 1e12):
+            fit_ar2_floor(rec.segments[0], 1e12)
+    assert e.value.key == "--column"
+
+
+def test_denoise_needs_a_rate_above_its_study_frequencies(tmp_path: Path) -> None:
+    from sim.tools.denoise_study import MIN_SAMPLE_HZ, run_study
+
+    f = _csv(tmp_path / "x.csv", {"gx_dps": 0.1 * np.random.default_rng(7).standard_normal(N)})
+    assert MIN_SAMPLE_HZ == 40.0
+    with pytest.raises(ScenarioError, match=r"40 Hz is not above 40 Hz") as e:
+        run_study([f], "gx_dps", 40.0, "dps", ["none"])
+    assert (e.value.file, e.value.key) == ("denoise", "--sample-hz")
