@@ -60,10 +60,13 @@ def _unstable_poles(loop: Any, rep: Any) -> tuple[list[complex], list[complex]]:
     """``(outside, on)``: closed-loop poles outside and on the unit circle.  The neutral pole
     at ``z = 1`` of a loop with a cable spring is not counted: the PI integrator is
     cancelled by the plant's zero at DC (the rate is blind to a constant angle), a mode the
-    command does not excite (``controllers.pi.check_design`` accepts it too)."""
+    command does not excite (``controllers.pi.check_design`` accepts it too); nor is the
+    integrator's ``z = 1`` of a PI with ``ki = 0`` (a P controller: the state is not fed)."""
     outside = [q for q in rep.poles_z if abs(q) > 1.0 + _TOL]
     cable = float(getattr(loop.plant, "stiffness_nm_per_rad", 0.0)) > 0
-    on = [q for q in rep.poles_z if abs(abs(q) - 1.0) <= _TOL and not (cable and abs(q - 1.0) <= 1e-6)]
+    # with ki = 0 the PI's integrator state is disconnected (a P controller): its z = 1 is no mode of the loop
+    neutral = cable or float(rep.ki) == 0.0
+    on = [q for q in rep.poles_z if abs(abs(q) - 1.0) <= _TOL and not (neutral and abs(q - 1.0) <= 1e-6)]
     return outside, on
 
 

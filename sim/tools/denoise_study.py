@@ -300,10 +300,24 @@ def _synthetic(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantP
             res.colored_vs_ar2.append(row)
 
 
-def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams, rec: Any, fs: float) -> None:
+@dataclass
+class _Prepared:
+    """A record read for the study, its bias removed, and its AR(2) + white floor fit."""
+
+    broad: bool
+    cols: dict[str, np.ndarray]
+    x: np.ndarray
+    bias: float
+    rest_idx: np.ndarray
+    noise: Any
+
+
+def _prepare(rec: Any, fs: float) -> _Prepared:
+    """Read and fit a record, before the long synthetic part (a record that cannot be fitted
+    at ``fs`` is refused first, in one line: ``fit_failures``)."""
     file, column, units = rec.file, rec.column, rec.units
-    name = rec.file.name.removesuffix(".gz").removesuffix(".csv") + f"_{column}"
     broad = rec.rest_column is not None
+    cols: dict[str, np.ndarray] = {}
     if broad:
         cols = read_columns(file, ["t_s", column, REST_COLUMN, "quat_w", "quat_x", "quat_y", "quat_z"])
         x = cols[column] * (180.0 / math.pi if units == "rps" else 1.0)
@@ -317,6 +331,15 @@ def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams
         rest_idx = np.arange(x.size)
     with fit_failures(file, column, fs):
         noise = fit_ar2_floor(x[rest_idx] if broad else x, fs)
+    return _Prepared(broad, cols, x, bias, rest_idx, noise)
+
+
+def _real(
+    res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams, rec: Any, fs: float, prep: _Prepared
+) -> None:
+    column = rec.column
+    name = rec.file.name.removesuffix(".gz").removesuffix(".csv") + f"_{column}"
+    broad, cols, x, bias, rest_idx, noise = prep.broad, prep.cols, prep.x, prep.bias, prep.rest_idx, prep.noise
     res.models[name] = {
         "ar2_floor_fit": noise.model_dump(),
         "removed_mean_dps": bias,
@@ -412,7 +435,8 @@ def run_study(files: list[Path], column: str, sample_hz: float, units: str, deno
     res = StudyResult()
     # read (and refuse) every input before the long synthetic part
     recs = [read_record(Path(f), column, sample_hz, units) for f in files]
+    preps = [_prepare(rec, float(sample_hz)) for rec in recs]  # a record that cannot be fitted: refused now
     _synthetic(res, specs, plant)
-    for rec in recs:
-        _real(res, specs, plant, rec, float(sample_hz))
+    for rec, prep in zip(recs, preps, strict=True):
+        _real(res, specs, plant, rec, float(sample_hz), prep)
     return res
