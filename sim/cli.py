@@ -119,6 +119,7 @@ def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> 
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
     from sim.output.run_report import check_run_command
+    from sim.output.run_tables import figure
 
     try:
         built = api.resolve(scenario, _sets(set_, strict))
@@ -132,8 +133,9 @@ def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> 
         )
         typer.echo(
             f"  {axis}: kp={r.kp:.5g} ki={r.ki:.5g}; closed-loop poles (rad/s): {poles}; bandwidth "
-            f"{r.bandwidth_hz:.3g} Hz, resonance peak {r.resonance_peak_db:.2f} dB, phase margin "
-            f"{r.phase_margin_deg:.1f} deg at {r.crossover_hz:.3g} Hz, gain margin {r.gain_margin_db:.1f} dB"
+            f"{figure(r.bandwidth_hz)} Hz, resonance peak {figure(r.resonance_peak_db, '.2f')} dB, phase margin "
+            f"{figure(r.phase_margin_deg, '.1f')} deg at {figure(r.crossover_hz)} Hz, gain margin "
+            f"{figure(r.gain_margin_db, '.1f')} dB"
         )
         for note in r.notes:
             typer.echo(f"    note: {note}")

@@ -13,6 +13,7 @@ from rich.table import Table
 from sim.core.atomic import atomic_dir
 from sim.core.results import write_json
 from sim.core.trace import AXES
+from sim.output.run_tables import figure
 from sim.studies.compare import CompareResult, check_denoisers, load_configs, run_compare, run_configs
 
 __all__ = ["compare_tables", "compare_main", "write_outputs"]
@@ -60,7 +61,8 @@ def compare_tables(cr: CompareResult) -> list[Table]:
                     s += f"\n[{mark}]Δ {m['diff_to_ref']:+.3g} ± {m['diff_ci95']:.2g}[/{mark}]"
                 cells.append(s)
             lp = ax["loop"]
-            cells += [f"{ax['drift_rms_urad_per_s']:.4g}", f"{lp['phase_margin_deg']:.1f}", f"{lp['bandwidth_hz']:.1f}"]
+            cells += [f"{ax['drift_rms_urad_per_s']:.4g}", figure(lp["phase_margin_deg"], ".1f")]
+            cells.append(figure(lp["bandwidth_hz"], ".1f"))
             warn = "\n[bold red]! loop: see WARNING[/]" if cr.summary["configs"][den]["loop_warnings"][axis] else ""
             t.add_row(f"{den}\n[dim]gains: {cr.summary['configs'][den]['gains']}[/dim]{warn}", *cells)
         out.append(t)

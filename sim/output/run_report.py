@@ -14,7 +14,7 @@ from sim.core.limits import check_batch, check_disk
 from sim.core.loop_checks import loop_warnings
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
-from sim.output.run_tables import footnotes, metrics_table, run_table
+from sim.output.run_tables import footnotes, loop_line, metrics_table, run_table
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
 
@@ -62,9 +62,6 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
             console.print(f"[bold red]seed {r.seed}: status {r.status}[/]: {r.reason}")
     for a in AXES:
         r = run.resolved.reports[a]
-        console.print(
-            f"{a}: kp={r.kp:.4g} ki={r.ki:.4g}  bandwidth {r.bandwidth_hz:.3g} Hz, "
-            f"peak {r.resonance_peak_db:.2f} dB, PM {r.phase_margin_deg:.1f}°, GM {r.gain_margin_db:.1f} dB"
-        )
+        console.print(f"{a}: kp={r.kp:.4g} ki={r.ki:.4g}  {loop_line(r)}")
     console.print(f"wrote {out}/metrics.json" + (f" and {out}/recording.rrd" if scn.output.recording else ""))
     return 0 if run.ok else 1

@@ -59,6 +59,20 @@ def _loop_cell(warnings: dict[str, list[str]] | None, axis: str) -> str:
     return "[bold red]warning ![/]"
 
 
+def figure(x: float | None, spec: str = ".3g") -> str:
+    """A loop figure for a table or a line: ``—`` where there is none (no gain crossover: no
+    phase margin nor bandwidth; an unstable loop: no bandwidth), else ``x`` formatted."""
+    return f"{x:{spec}}" if x is not None and math.isfinite(x) else "—"
+
+
+def loop_line(r) -> str:
+    """``bandwidth 55 Hz, peak 3.51 dB, PM 43.1°, GM 14.7 dB`` of a ``LoopReport``."""
+    return (
+        f"bandwidth {figure(r.bandwidth_hz)} Hz, peak {figure(r.resonance_peak_db, '.2f')} dB, "
+        f"PM {figure(r.phase_margin_deg, '.1f')}°, GM {figure(r.gain_margin_db, '.1f')} dB"
+    )
+
+
 def _status_cell(r: dict) -> str:
     if r["status"] == "ok":
         return "ok"

@@ -49,7 +49,7 @@ from pydantic import Field, ValidationError, field_validator
 
 from filters.spec import SpecError, parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
-from models.base.schema import StrictModel, error_message, input_text
+from models.base.schema import StrictModel, error_key, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.lifecycle import fault_point
 from sim.core.limits import estimate_run_bytes
@@ -107,7 +107,7 @@ def load_sweep(path: Path) -> SweepConfig:
         msg = error_message(e)
         if e["type"] == "string_pattern_mismatch":
             msg = "must be 1-100 letters, digits, '.', '_' or '-' (not starting with '.' or '-')" + input_text(e)
-        raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), msg) from None
+        raise ScenarioError(path, error_key(e), msg) from None
     if not cfg.grid or any(not v for v in cfg.grid.values()):
         raise ScenarioError(path, "grid", "needs at least one key with a non-empty list of values")
     keys = list(cfg.grid)
