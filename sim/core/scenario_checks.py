@@ -279,7 +279,7 @@ def _check_filter_frequencies(scn: Scenario, nyq: float) -> None:
         if key.rsplit(".", 1)[-1] not in FREQUENCY_PARAMS or isinstance(v, bool) or not isinstance(v, int | float):
             continue  # the filter's own schema refuses a value that is not a number
         if not v > 0:
-            _refuse(key, f"{_s(v)} Hz: a frequency is > 0")
+            continue  # the filter's own schema refuses it (a frequency is > 0), in its words
         if v >= nyq:
             _refuse(
                 key,

@@ -35,7 +35,8 @@ def run(resolved):
 
 @pytest.fixture(scope="module")
 def diverged():
-    # seed 3 diverges within 0.2 s, seed 4 runs to the end (as losim run --seeds 2 shows)
+    # seed 3 diverges within 0.2 s, seed 4 runs to the end (as losim run --seeds 2 shows), as a
+    # loop whose linear model is unstable: "unstable_linear", never "ok"
     return api.simulate(api.resolve(MINIMAL, sets=["output.recording=false", *DIVERGE]), seeds=[3, 4])
 
 
@@ -95,7 +96,7 @@ def test_predict_matches_the_run_predictions(run, resolved) -> None:
 
 def test_diverged_run(diverged) -> None:
     hz = diverged.scenario.control_hz
-    assert diverged.status == ("diverged", "ok") and not diverged.ok
+    assert diverged.status == ("diverged", "unstable_linear") and not diverged.ok
     t = diverged.diverged_at_s[0]
     assert 0 < t < 0.5 and diverged.diverged_at_s[1] is None
     assert t == diverged.result.status[0] / hz
@@ -103,13 +104,14 @@ def test_diverged_run(diverged) -> None:
     assert bad.status == "diverged" and not bad.ok and bad.time_s == t
     assert isinstance(bad.reason, str) and "diverge" in bad.reason
     assert all(getattr(bad.azimuth, k) is None for k in api.METRIC_KEYS)
-    assert good.ok and good.time_s is None and good.reason is None
+    assert good.status == "unstable_linear" and not good.ok and good.time_s is None
+    assert "pole at s=" in good.reason and "allow_unstable" in good.reason
     assert good.azimuth.jitter_rms_urad is not None
     doc = diverged.metrics_dict()
     assert doc["status"] == "diverged"
     assert doc["runs"][0]["time_s"] == t and doc["runs"][0]["reason"] == bad.reason
     assert "time_s" not in doc["runs"][1]
-    assert same(bad.as_dict(), doc["runs"][0])
+    assert same(bad.as_dict(), doc["runs"][0]) and same(good.as_dict(), doc["runs"][1])
 
 
 def test_write_is_metrics_json(tmp_path, run) -> None:

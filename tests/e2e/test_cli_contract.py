@@ -227,8 +227,8 @@ REFUSALS = [
     Refusal(
         "fit-sample-hz-1e300",
         ("fit-gyro", "{F}/noise.csv", "--column", "gyro_z_dps", "--sample-hz", "1e300", "--out", "out"),
-        "{F}/noise.csv: --sample-hz: ",
-        r"disagrees with the timestamps by \+1e\+300 %",
+        "fit-gyro: --sample-hz: ",
+        r"1e\+300 is outside the sane range",  # every float option is within the number bound
     ),
     Refusal(
         "fit-column-empty",
