@@ -63,7 +63,9 @@ def test_in_the_loop_model_and_refusals() -> None:
     assert with_pf == pytest.approx(without * pf, rel=1e-9)
     with pytest.raises(ScenarioError, match="blocks.prefilter.cutoff_hz"):
         resolve(load_scenario(path, ["blocks={prefilter: {cutoff_hz: -1}}"]), path)
-    with pytest.raises(ScenarioError, match="below control_hz / 2"):
+    with pytest.raises(
+        ScenarioError, match=r"blocks\.prefilter\.cutoff_hz: 600 Hz is not below half the control rate \(500 Hz\)"
+    ):
         resolve(load_scenario(path, ["blocks={prefilter: {cutoff_hz: 600}}"]), path)
     with pytest.raises(ScenarioError, match="unknown block .nope.; known: prefilter"):
         resolve(load_scenario(path, ["blocks={nope: {}}"]), path)
