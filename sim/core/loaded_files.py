@@ -15,7 +15,8 @@ refusal only after the simulation started.
   self-contained (no ``file=`` attribute: an ``<include>`` or an asset would be read by
   MuJoCo from a path relative to the working folder, unchecked), compiled by MuJoCo with
   its error as the message, an arena of at most :data:`MAX_MODEL_ARENA_BYTES` per run, and
-  holding the sensors of the generated model.
+  holding the joints, actuators and sensors of the generated model by name (the runner
+  looks them up), the sensors at their places.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import mujoco
 from models.base.errors import ScenarioError
 from models.base.textfile import read_text, size_text
 from models.base.yamlio import is_file
-from models.gimbal import SENSOR_LAYOUT
+from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT
 
 if TYPE_CHECKING:
     from sim.core.scenario import Scenario
@@ -56,6 +57,7 @@ MAX_MODEL_ELEMENTS = 5000
 #: for every run of a batch (the generated gimbal's default is some 13 MiB).
 MAX_MODEL_ARENA_BYTES = 256 * 2**20
 _KEY = "gimbal.model_file"
+_TORQUES = [("torque_azimuth", 1), ("torque_elevation", 1)]
 _COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
 _ELEMENT = re.compile(r"<\s*([A-Za-z_][\w.-]*)")
 _FILE_ATTR = re.compile(r"<\s*([A-Za-z_][\w.-]*)[^<>]*?\b(file|meshdir|texturedir|assetdir)\s*=", re.DOTALL)
@@ -138,4 +140,40 @@ def compile_model(xml: str, scn: Scenario, file: Path | None) -> mujoco.MjModel:
     n_sensor = sum(size for _name, size in SENSOR_LAYOUT)
     if model.nsensordata != n_sensor:
         raise ScenarioError(where, _KEY, f"the model must have the sensors {SENSOR_LAYOUT}")
+    missing = _missing_names(model)
+    if missing:
+        raise ScenarioError(
+            where,
+            _KEY,
+            f"the model lacks {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''}: it must define the joints, "
+            "actuators and sensors of the generated model, with the same names (sensors in the generated order)",
+        )
     return model
+
+
+def _missing_names(model: mujoco.MjModel) -> list[str]:
+    """What the runner looks up by name that ``model`` lacks: the base and gimbal joints (one
+    dof each), the motors, the base servos, and each sensor of
+    :data:`models.gimbal.SENSOR_LAYOUT` at its place and size."""
+    out = []
+
+    def lookup(kind: str, name: str):
+        try:
+            return getattr(model, kind)(name)
+        except KeyError:
+            out.append(f"{kind} '{name}'")
+            return None
+
+    for jn in (*BASE_JOINTS, "azimuth", "elevation"):
+        lookup("joint", jn)
+    for an in ("motor_azimuth", "motor_elevation", *(f"servo_{jn}" for jn in BASE_JOINTS)):
+        lookup("actuator", an)
+    adr = 0
+    # the layout's "motor_torque" is the two actuatorfrc sensors of models.gimbal.build_mjcf
+    layout = [s for name, size in SENSOR_LAYOUT for s in (_TORQUES if name == "motor_torque" else [(name, size)])]
+    for name, size in layout:
+        sen = lookup("sensor", name)
+        if sen is not None and (int(sen.adr[0]) != adr or int(sen.dim[0]) != size):
+            out.append(f"sensor '{name}' of {size} values at {adr} (it has {int(sen.dim[0])} at {int(sen.adr[0])})")
+        adr += size
+    return out

@@ -87,3 +87,15 @@ def test_the_gyro_records_read_a_bom_as_the_profile_does(tmp_path) -> None:
     (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf" + text.encode())
     rec = read_record(tmp_path / "bom.csv", "gyro_x_dps", 100.0, "dps")
     assert rec.n_rows == 2000 and rec.column == "gyro_x_dps"
+
+
+def test_a_model_file_must_hold_what_the_runner_looks_up_by_name(tmp_path) -> None:
+    """A model that compiles but renames a joint or drops the base servos was exit 3
+    (KeyError in the runner, after the design); now it is refused at resolve."""
+    xml = api.resolve(MINIMAL, []).xml
+    (tmp_path / "same.xml").write_text(xml)
+    api.resolve(MINIMAL, [_model(tmp_path / "same.xml")])  # the generated model itself passes
+    renamed = xml.replace('name="base_x"', 'name="base_x0"').replace('joint="base_x"', 'joint="base_x0"')
+    (tmp_path / "renamed.xml").write_text(renamed)
+    e = _refused([_model(tmp_path / "renamed.xml")], r"the model lacks joint 'base_x': it must define")
+    assert e.key == "gimbal.model_file" and e.file == str(tmp_path / "renamed.xml")
