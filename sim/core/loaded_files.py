@@ -140,6 +140,14 @@ def compile_model(xml: str, scn: Scenario, file: Path | None) -> mujoco.MjModel:
     n_sensor = sum(size for _name, size in SENSOR_LAYOUT)
     if model.nsensordata != n_sensor:
         raise ScenarioError(where, _KEY, f"the model must have the sensors {SENSOR_LAYOUT}")
+    dt = float(model.opt.timestep)
+    if abs(dt * float(scn.physics_hz) - 1.0) > 1e-9:
+        raise ScenarioError(
+            where,
+            _KEY,
+            f"<option timestep={dt:g}> is not 1/physics_hz ({1.0 / float(scn.physics_hz):g} s): every tick count of "
+            "the run is in physics steps of 1/physics_hz; set the timestep or physics_hz to agree",
+        )
     missing = _missing_names(model)
     if missing:
         raise ScenarioError(

@@ -99,3 +99,4 @@ def test_a_model_file_must_hold_what_the_runner_looks_up_by_name(tmp_path) -> No
     (tmp_path / "renamed.xml").write_text(renamed)
     e = _refused([_model(tmp_path / "renamed.xml")], r"the model lacks joint 'base_x': it must define")
     assert e.key == "gimbal.model_file" and e.file == str(tmp_path / "renamed.xml")
+    _refused([_model(tmp_path / "same.xml"), "physics_hz=4000"], r"timestep=0\.0005> is not 1/physics_hz")
