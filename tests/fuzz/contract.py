@@ -7,7 +7,8 @@ codes and outputs"; docs/errors.md):
   a message quotes at most an excerpt of the input), and nothing is left on disk: no
   output folder, no hidden temporary folder beside it, nothing new in the working folder;
 * **exit 1**, a run diverged (only for the commands that simulate): the output folder
-  exists and its metrics say ``diverged`` with a ``reason``;
+  exists and its metrics say ``diverged`` with a ``reason`` (or ``unstable_linear``, with a
+  ``reason``: an unstable loop run as ``controller.allow_unstable`` asks);
 * **exit 0**: the outputs exist and every metric is a finite number (or null with a
   reason); a run that MuJoCo reported unstable is not ``ok``;
 
@@ -37,6 +38,9 @@ MAX_LINE = 1000
 MUJOCO_UNSTABLE = ("Nan, Inf or huge value", "The simulation is unstable")
 #: Printed by the fuzz's !!python/object/apply tag if a loader ever ran it.
 PWNED = "FUZZ-PWNED"
+#: The statuses of a run that exit 1: diverged, or finished with an unstable linear loop that
+#: controller.allow_unstable let through (docs/errors.md).
+NOT_OK = ("diverged", "unstable_linear")
 #: Commands that simulate, and may therefore exit 1 (diverged).
 SIMULATING = {"run", "compare", "sweep", "analyze"}
 AXES = ("azimuth", "elevation")
@@ -91,8 +95,10 @@ def _run_doc(doc: dict) -> list[str]:
         if not doc.get("reason"):
             out.append("metrics: a diverged run without a reason")
         return out
-    if status != "ok":
-        return [f"metrics: status {status!r} is neither ok nor diverged"]
+    if status == "unstable_linear" and not doc.get("reason"):
+        out.append("metrics: an unstable_linear run without a reason")
+    elif status not in ("ok", "unstable_linear"):
+        return [f"metrics: status {status!r} is neither ok, diverged nor unstable_linear"]
     axes = doc.get("axes") or {}
     for axis in AXES:
         m = axes.get(axis)
@@ -117,7 +123,8 @@ def _metrics_json(path: Path, code: int) -> list[str]:
         return [f"{path.name} is not valid JSON: {exc}"]
     runs = doc.get("runs") or [doc]
     out = []
-    if code == 1 and (doc.get("status") != "diverged" or not any(r.get("status") == "diverged" for r in runs)):
+    bad = doc.get("status")  # diverged, or finished with an unstable linear loop (controller.allow_unstable)
+    if code == 1 and (bad not in NOT_OK or not any(r.get("status") == bad for r in runs)):
         out.append(f"exit 1 but metrics.json status is {doc.get('status')!r}")
     if code == 0 and doc.get("status") != "ok":
         out.append(f"exit 0 but metrics.json status is {doc.get('status')!r}")
@@ -143,10 +150,10 @@ def _outputs(e: Expect, code: int) -> list[str]:
                 out.append(f"exit {code} without {name}")
         if (e.out / "compare.csv").is_file():
             rows = list(csv.DictReader((e.out / "compare.csv").open()))
-            if code == 1 and not any(r.get("status") == "diverged" for r in rows):
-                out.append("exit 1 but no diverged row in compare.csv")
+            if code == 1 and not any(r.get("status") in NOT_OK for r in rows):
+                out.append("exit 1 but no diverged (or unstable_linear) row in compare.csv")
             for r in rows:
-                if r.get("status") != "ok":
+                if r.get("status") not in ("ok", "unstable_linear"):
                     continue
                 for k in METRIC_KEYS:
                     v = r.get(k)
