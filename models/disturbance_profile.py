@@ -29,8 +29,9 @@ _DEG = math.pi / 180.0
 
 # --------------------------------------------------------------------------- CSV profile
 
-#: The largest base-rate profile CSV read, bytes (docs/errors.md, Limits).
-MAX_PROFILE_BYTES = 64 * 2**20
+#: The largest base-rate profile CSV read, bytes (docs/errors.md, Limits): about a million
+#: rows of time and three rates, read and checked in a few seconds.
+MAX_PROFILE_BYTES = 32 * 2**20
 
 
 def _read_profile(
@@ -50,19 +51,10 @@ def _read_profile(
             f"profile CSV {str(path)!r} not found (a relative path is taken from the "
             f"scenario's folder {str(scenario_dir)!r})",
         )
-    why = "about a million rows: it is parsed row by row with every value checked; resample it more coarsely"
+    why = "about a million rows, every value checked; resample it more coarsely"
     text = read_text(path, f"{key}.file", MAX_PROFILE_BYTES, "profile CSV", why)
-    try:
-        lines = [
-            (n, row)
-            for n, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1)
-            if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
-        ]
-    except csv.Error as exc:
-        raise ScenarioError(path, f"{key}.file", f"cannot read the CSV: {exc}") from None
-    if not lines:
-        raise ScenarioError(path, f"{key}.file", "the CSV is empty (no header row)")
-    header = [c.strip() for c in lines[0][1]]
+    rows = _Rows(text, path, f"{key}.file")
+    header = [c.strip() for c in rows.cells(0)]
     wanted = [(prof.time_column, f"{key}.time_column")] + [
         (col, f"{key}.columns.{axis}") for axis, col in prof.columns.items()
     ]
@@ -78,36 +70,9 @@ def _read_profile(
         if len(hits) > 1:
             raise ScenarioError(path, col_key, f"column {col!r} appears {len(hits)} times")
         index[col] = hits[0]
-    data = lines[1:]
-    if len(data) < 2:
-        raise ScenarioError(path, f"{key}.file", f"needs at least 2 data rows, has {len(data)}")
-    values = np.empty((len(data), len(wanted)))
-    for r, (line_no, row) in enumerate(data):
-        for c, (col, _) in enumerate(wanted):
-            j = index[col]
-            if j >= len(row):
-                raise ScenarioError(
-                    path,
-                    f"{key}.file",
-                    f"line {line_no}: {len(row)} fields, column {col!r} is field {j + 1}",
-                )
-            cell = row[j].strip()
-            try:
-                x = float(cell)
-            except ValueError:
-                raise ScenarioError(
-                    path, f"{key}.file", f"line {line_no}, column {col!r}: {cell!r} is not a number"
-                ) from None
-            if not math.isfinite(x):
-                raise ScenarioError(path, f"{key}.file", f"line {line_no}, column {col!r}: {cell!r} is not finite")
-            if abs(x) > MAX_MAGNITUDE:
-                raise ScenarioError(
-                    path,
-                    f"{key}.file",
-                    f"line {line_no}, column {col!r}: {x:.6g} is outside the sane range of a number "
-                    f"(magnitude at most {MAX_MAGNITUDE:g})",
-                )
-            values[r, c] = x
+    if rows.n - 1 < 2:
+        raise ScenarioError(path, f"{key}.file", f"needs at least 2 data rows, has {rows.n - 1}")
+    values = rows.values([(col, index[col]) for col, _ in wanted])
     t = values[:, 0]
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
@@ -115,11 +80,106 @@ def _read_profile(
         raise ScenarioError(
             path,
             f"{key}.file",
-            f"time column {prof.time_column!r} is not strictly increasing: line {data[i][0]} "
-            f"has {t[i]:g} s after {t[i - 1]:g} s on line {data[i - 1][0]}",
+            f"time column {prof.time_column!r} is not strictly increasing: line {rows.line(i + 1)} "
+            f"has {t[i]:g} s after {t[i - 1]:g} s on line {rows.line(i)}",
         )
     rates = {axis: values[:, c + 1] for c, axis in enumerate(prof.columns)}
     return path, t - t[0], rates
+
+
+class _Rows:
+    """The header and data rows of a CSV text: blank lines, lines of empty cells and lines
+    whose first cell starts with ``#`` skipped.  Row 0 is the header.
+
+    Without quotes (the common case) the text's lines are kept as strings and the numbers
+    are converted by NumPy's C parser, column by column (a million rows in a few seconds;
+    a list of cells per row made the garbage collector walk every row again and again, 12 s
+    for 900 000 rows); a text with quotes (``"..."``, a cell holding a comma or a line break)
+    goes through :mod:`csv`.  Either way the first bad field is named by its line.
+    """
+
+    def __init__(self, text: str, path: Path, key: str) -> None:
+        self.path, self.key = path, key
+        self._csv: list[list[str]] | None = None
+        if '"' in text:
+            try:
+                parsed = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1)]
+            except csv.Error as exc:
+                raise ScenarioError(path, key, f"cannot read the CSV: {exc}") from None
+            kept = [(n, r) for n, r in parsed if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+            self._lines_no = [n for n, _ in kept]
+            self._csv = [r for _, r in kept]
+            self._text: list[str] = []
+        else:
+            self._text = text.splitlines()
+            self._lines_no = [
+                n + 1
+                for n, ln in enumerate(self._text)
+                if ln.replace(",", "").strip() and not ln.lstrip().startswith("#")
+            ]
+        if not self._lines_no:
+            raise ScenarioError(path, key, "the CSV is empty (no header row)")
+
+    @property
+    def n(self) -> int:
+        """Rows, the header included."""
+        return len(self._lines_no)
+
+    def line(self, r: int) -> int:
+        """The file's line number of row ``r``."""
+        return self._lines_no[r]
+
+    def cells(self, r: int) -> list[str]:
+        """The cells of row ``r``."""
+        return self._csv[r] if self._csv is not None else self._text[self._lines_no[r] - 1].split(",")
+
+    def values(self, cols: list[tuple[str, int]]) -> np.ndarray:
+        """The columns ``cols`` (name, field index) of the data rows as floats, ``(rows - 1,
+        len(cols))``; the first field missing, not a number, not finite or beyond the sane
+        range refused with its line."""
+        idx = [j for _col, j in cols]
+        out = None
+        if self._csv is None:
+            body = "\n".join(self._text[n - 1] for n in self._lines_no[1:])
+            try:
+                out = np.loadtxt(io.StringIO(body), delimiter=",", comments=None, usecols=idx, ndmin=2, dtype=float)
+            except ValueError:
+                out = None  # walked below, for the line and the field at fault
+        if out is None or out.shape != (self.n - 1, len(cols)):
+            out = np.empty((self.n - 1, len(cols)))
+            for r in range(1, self.n):
+                row = self.cells(r)
+                for c, (col, j) in enumerate(cols):
+                    if j >= len(row):
+                        raise ScenarioError(
+                            self.path,
+                            self.key,
+                            f"line {self.line(r)}: {len(row)} fields, column {col!r} is field {j + 1}",
+                        )
+                    try:
+                        out[r - 1, c] = float(row[j])
+                    except ValueError:
+                        raise ScenarioError(
+                            self.path,
+                            self.key,
+                            f"line {self.line(r)}, column {col!r}: {row[j].strip()!r} is not a number",
+                        ) from None
+        for c, (col, j) in enumerate(cols):
+            bad = np.flatnonzero(~np.isfinite(out[:, c]))
+            if bad.size:
+                r = int(bad[0]) + 1
+                cell = self.cells(r)[j].strip()
+                raise ScenarioError(self.path, self.key, f"line {self.line(r)}, column {col!r}: {cell!r} is not finite")
+            big = np.flatnonzero(np.abs(out[:, c]) > MAX_MAGNITUDE)
+            if big.size:
+                r = int(big[0]) + 1
+                raise ScenarioError(
+                    self.path,
+                    self.key,
+                    f"line {self.line(r)}, column {col!r}: {out[r - 1, c]:.6g} is outside the sane range of a number "
+                    f"(magnitude at most {MAX_MAGNITUDE:g})",
+                )
+        return out
 
 
 def check_profile(

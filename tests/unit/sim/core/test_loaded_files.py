@@ -47,6 +47,14 @@ def test_the_profile_csv_is_read_and_checked_at_resolve(tmp_path) -> None:
     assert e.key == f"{KEY}.columns.roll"
     (tmp_path / "huge.csv").write_text("time_s,roll_dps\n0,1\n3,1e13\n")
     _refused([_profile(tmp_path / "huge.csv")], r"line 3, column 'roll_dps': 1e\+13 is outside the sane range")
+    (tmp_path / "quoted.csv").write_text('"time_s","roll_dps"\n# a comment\n0,1\n\n3,"2"\n')
+    api.resolve(MINIMAL, [_profile(tmp_path / "quoted.csv")])  # quotes, a comment and a blank line
+    for body, match in (("0,1\n3\n", r"line 3: 1 fields, column 'roll_dps' is field 2"),
+                        ("0,1\n3,0x10\n", r"line 3, column 'roll_dps': '0x10' is not a number"),
+                        ("0,1\n3,nan\n", r"line 3, column 'roll_dps': 'nan' is not finite"),
+                        ("0,1\n0,2\n", r"not strictly increasing: line 3 has 0 s after 0 s on line 2")):  # fmt: skip
+        (tmp_path / "bad.csv").write_text("time_s,roll_dps\n" + body)
+        _refused([_profile(tmp_path / "bad.csv")], match)
     (tmp_path / "gone.csv").write_bytes(gzip.compress(b"time_s,pitch_dps\n0,1\n3,2\n"))
     _refused([_profile(tmp_path / "gone.csv")], r"column 'roll_dps' not found")
 
