@@ -27,6 +27,7 @@ import numpy as np
 
 from controllers.predict import METRICS as PREDICTED_KEYS
 from controllers.predict import Prediction as ModelPrediction
+from sim.core.loop_checks import overall_status
 from sim.core.resolve import Resolved
 from sim.core.runner import SimResult
 from sim.core.scenario import Scenario
@@ -281,8 +282,10 @@ class AxisMetrics:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """The metrics of one run (one seed): ``status`` ``"ok"`` or ``"diverged"`` (then
-    ``time_s``, the time it diverged at, s, and ``reason``) and one :class:`AxisMetrics`
+    """The metrics of one run (one seed): ``status`` ``"ok"``, ``"diverged"`` (then
+    ``time_s``, the time it diverged at, s, and ``reason``) or ``"unstable_linear"`` (it
+    finished, but its linear loop is unstable and ``controller.allow_unstable`` let it run;
+    ``reason`` names the pole), and one :class:`AxisMetrics`
     per axis (``run.azimuth``, ``run.elevation``, or ``run["azimuth"]``)."""
 
     seed: int
@@ -294,6 +297,9 @@ class RunMetrics:
     #: Per axis whose predictions are of low confidence, ``{"level": "low", "reasons": [...]}``
     #: (``sim.core.loop_checks.low_confidence_reasons``); axes of normal confidence are absent.
     predicted_confidence: dict | None = None
+    #: Why the linear model gave no predictions for this run (it failed after the run: the
+    #: run's own metrics are kept), or None.
+    prediction_unavailable: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -316,16 +322,20 @@ class RunMetrics:
             time_s=d.get("time_s"),
             reason=d.get("reason"),
             predicted_confidence=d.get("predicted_confidence"),
+            prediction_unavailable=d.get("prediction_unavailable"),
             **{a: AxisMetrics.from_dict(d["axes"][a]) for a in AXES},
         )
 
     def as_dict(self) -> dict:
         """As one element of ``metrics.json``'s ``runs``."""
         d: dict = {"seed": self.seed, "status": self.status}
-        if not self.ok:
+        if self.status == "diverged":
             d["time_s"] = self.time_s
+        if not self.ok:
             d["reason"] = self.reason
         d["axes"] = {a: getattr(self, a).as_dict() for a in AXES}
+        if self.prediction_unavailable:
+            d["prediction_unavailable"] = self.prediction_unavailable
         if self.predicted_confidence:
             d["predicted_confidence"] = self.predicted_confidence
         return d
@@ -362,7 +372,8 @@ class Run:
         LOS error ``(n, runs, 2)``, µrad (cross-elevation "azimuth", elevation); a
         diverged run's rows from its divergence on are not meaningful.
     ``status``
-        Per run ``"ok"`` or ``"diverged"``; ``diverged_at_s`` the time (or ``None``).
+        Per run ``"ok"``, ``"diverged"`` or ``"unstable_linear"`` (:class:`RunMetrics`);
+        ``diverged_at_s`` the time (or ``None``).
     ``metrics``
         Per run a :class:`RunMetrics`; :meth:`metrics_dict` is ``metrics.json``.
     """
@@ -391,8 +402,9 @@ class Run:
 
     @property
     def status(self) -> tuple[str, ...]:
-        _ = self._runs  # the metrics may end a run (non-finite metrics are a divergence)
-        return tuple("ok" if s < 0 else "diverged" for s in self.result.status)
+        # from the metrics: they may end a run (non-finite metrics are a divergence), and a run
+        # with an unstable linear loop (controller.allow_unstable) is "unstable_linear"
+        return tuple(r["status"] for r in self._runs)
 
     @property
     def diverged_at_s(self) -> tuple[float | None, ...]:
@@ -452,7 +464,7 @@ class Run:
         doc: dict = {
             "scenario": scn.name,
             "seed": scn.seed,
-            "status": "ok" if all(r["status"] == "ok" for r in runs) else "diverged",
+            "status": overall_status([r["status"] for r in runs]),
         }
         doc["loop_warnings"] = self.loop_warnings
         if one:

@@ -129,6 +129,7 @@ def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> 
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
     from sim.output.run_report import check_run_command
+    from sim.output.run_tables import figure
 
     try:
         built = api.resolve(scenario, _sets(set_, strict))
@@ -142,8 +143,9 @@ def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> 
         )
         typer.echo(
             f"  {axis}: kp={r.kp:.5g} ki={r.ki:.5g}; closed-loop poles (rad/s): {poles}; bandwidth "
-            f"{r.bandwidth_hz:.3g} Hz, resonance peak {r.resonance_peak_db:.2f} dB, phase margin "
-            f"{r.phase_margin_deg:.1f} deg at {r.crossover_hz:.3g} Hz, gain margin {r.gain_margin_db:.1f} dB"
+            f"{figure(r.bandwidth_hz)} Hz, resonance peak {figure(r.resonance_peak_db, '.2f')} dB, phase margin "
+            f"{figure(r.phase_margin_deg, '.1f')} deg at {figure(r.crossover_hz)} Hz, gain margin "
+            f"{figure(r.gain_margin_db, '.1f')} dB"
         )
         for note in r.notes:
             typer.echo(f"    note: {note}")
@@ -376,9 +378,14 @@ def sweep(
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")
-    diverged = [r for r in rows if r["status"] != "ok"]
-    if diverged:  # exit 1, as a diverged run: some point of this sweep has a seed that diverged
+    diverged = [r for r in rows if r["status"] == "diverged"]
+    unstable = [r for r in rows if r["status"] not in ("ok", "diverged")]
+    if diverged:
         console.print(f"[red]{len(diverged)} of {len(rows)} points diverged[/red] (status diverged in the store)")
+    if unstable:
+        console.print(f"[red]{len(unstable)} of {len(rows)} points ran with an unstable linear loop[/red] (status "
+                      "unstable_linear in the store: controller.allow_unstable)")  # fmt: skip
+    if diverged or unstable:  # exit 1, as a diverged run: a point of this sweep is not ok
         raise typer.Exit(1)
 
 

@@ -12,7 +12,6 @@ Variants are :meth:`Resolved.replace` (never YAML strings).  It is frozen and pi
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -38,14 +37,15 @@ from filters.plugins import PluginError, UnknownNameError
 from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
-from models.base.schema import error_message
-from models.base.yamlio import is_file
+from models.base.schema import error_key, error_message, insane_number, sane_range_message
 from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_signal
 from models.motor import resolve_motor
 from sim.core import kernel
 from sim.core.limits import check_latency
+from sim.core.loaded_files import check_profile_csv, compile_model, read_model_file
+from sim.core.loop_checks import refuse_unstable
 from sim.core.scenario import Scenario
 
 __all__ = ["Resolved", "resolve", "check_spec", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
@@ -160,12 +160,9 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
         key = "gyro.bandwidth_hz" if gyro.bandwidth_hz is not None else "gyro"
         why = exc.args[-1] if exc.args else type(exc).__name__
         raise ScenarioError(file, key, f"the gyro's signal path cannot be built from these numbers ({why})") from None
+    check_profile_csv(scn, file)
     if scn.gimbal.model_file:
-        base = file.parent if file is not None else Path.cwd()
-        mpath = Path(os.path.realpath(base / scn.gimbal.model_file))  # (a loop of links: 'no such file')
-        if not is_file(mpath):
-            raise ScenarioError(file, "gimbal.model_file", f"no such MJCF file: {mpath}")
-        xml = mpath.read_text()
+        xml = read_model_file(scn, file)
     else:
         cur_lim = amp.current_limit_a or min(peaks.values())
         if amp.mode == "current" and not math.isfinite(cur_lim):
@@ -183,12 +180,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
             current_limit_a=cur_lim if amp.mode == "current" else None,
             gyro_latency_s=gyro.latency_s,
         )
-    try:
-        model = mujoco.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise ScenarioError(file, "gimbal.model_file", f"MJCF does not compile: {exc}") from None
-    if model.nsensordata != N_SENSOR:
-        raise ScenarioError(file, "gimbal.model_file", f"the model must have the sensors {SENSOR_LAYOUT}")
+    model = compile_model(xml, scn, file)
     plants = axis_plants(scn.gimbal, motors)
     try:
         den = make_denoiser(
@@ -249,6 +241,8 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
                 reports[axis] = loop.report()
         # else: gains to be pinned (design=False), no report of the zero-gain placeholder
         loops[axis] = loop
+    if ctl.closed_loop is None:  # given gains (a design that is unstable is refused above)
+        refuse_unstable(loops, reports, ctl.allow_unstable, file, "controller.gains")
     out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
     out.__dict__["model"] = model  # compiled once, above
     return out
@@ -282,8 +276,11 @@ def pin_gains(resolved: Resolved, gains_from: Resolved) -> Resolved:
     blocks = tuple(pi if b.name == "pi" else b for b in resolved.blocks)
     loops = {a: _replace(lp, blocks=blocks) for a, lp in resolved.loops.items()}
     reports = {a: lp.report() for a, lp in loops.items()}
-    gains = {a: PIGains(kp=lp.kp, ki=lp.ki) for a, lp in loops.items()}
     scn = resolved.scenario
+    how = " (the gains designed for the reference configuration and pinned here)"
+    fix = "design this configuration's own gains (override a controller key in it, e.g. controller.closed_loop)"
+    refuse_unstable(loops, reports, scn.controller.allow_unstable, resolved.file, "controller.gains", how, fix)
+    gains = {a: PIGains(kp=lp.kp, ki=lp.ki) for a, lp in loops.items()}
     ctl = scn.controller.model_copy(update={"closed_loop": None, "gains": gains})
     scn = scn.model_copy(update={"controller": ctl})
     return resolved.replace(scenario=scn, blocks=blocks, loops=loops, reports=reports)
@@ -303,10 +300,15 @@ def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
         except (UnknownNameError, PluginError) as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
         try:
-            out.append(cls.build(cls.Params(**(params or {})), scn))
+            bparams = cls.Params(**(params or {}))
+            bad = insane_number(bparams)  # a plug-in's Params that is not a StrictModel: its defaults too
+            if bad is not None:
+                key = ".".join(k for k in (f"blocks.{name}", bad[0]) if k)
+                raise ScenarioError(file, key, sane_range_message(bad[1]))
+            out.append(cls.build(bparams, scn))
         except ValidationError as exc:
             err = exc.errors()[0]
-            loc = ".".join(str(x) for x in err["loc"])
+            loc = error_key(err)
             raise ScenarioError(file, f"blocks.{name}.{loc}", error_message(err)) from None
         except ValueError as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None

@@ -14,7 +14,7 @@ from sim.core.limits import check_batch, check_disk
 from sim.core.loop_checks import loop_warnings
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
-from sim.output.run_tables import footnotes, metrics_table, run_table
+from sim.output.run_tables import footnotes, loop_line, metrics_table, run_table
 
 __all__ = ["run_and_write", "metrics_table", "run_scenario"]
 
@@ -36,7 +36,8 @@ def check_run_command(resolved, n_seeds: int = 1) -> None:
 
 
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
-    """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
+    """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged or
+    ``unstable_linear``)."""
     from sim.core.inputs import scenario_inputs
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
@@ -58,13 +59,12 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     for line in footnotes(runs, warnings):
         console.print(line)
     for r in run.metrics:
-        if not r.ok:
+        if r.status == "diverged":
             console.print(f"[red]seed {r.seed} diverged[/red] at t = {r.time_s:.4f} s: {r.reason}")
+        elif not r.ok:
+            console.print(f"[bold red]seed {r.seed}: status {r.status}[/]: {r.reason}")
     for a in AXES:
         r = run.resolved.reports[a]
-        console.print(
-            f"{a}: kp={r.kp:.4g} ki={r.ki:.4g}  bandwidth {r.bandwidth_hz:.3g} Hz, "
-            f"peak {r.resonance_peak_db:.2f} dB, PM {r.phase_margin_deg:.1f}°, GM {r.gain_margin_db:.1f} dB"
-        )
+        console.print(f"{a}: kp={r.kp:.4g} ki={r.ki:.4g}  {loop_line(r)}")
     console.print(f"wrote {out}/metrics.json" + (f" and {out}/recording.rrd" if scn.output.recording else ""))
     return 0 if run.ok else 1

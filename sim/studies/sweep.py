@@ -52,6 +52,7 @@ import numpy as np
 from models.base.errors import ScenarioError
 from sim.core.lifecycle import fault_point
 from sim.core.limits import OUTPUT_BYTES, SWEEP_POINT_BYTES, check_free_space, check_run
+from sim.core.loop_checks import FINISHED, overall_status
 from sim.core.outdir import check_out_dir, enclosing_output, ensure_output_dir, existing_ancestor
 from sim.core.outpath import path_problem, probe_writable
 from sim.core.trace import AXES
@@ -147,7 +148,7 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
         mets = run_metrics(simulate(built, [scn.seed + i for i in range(job.n_seeds)]), predict=False)
     except ScenarioError as exc:
         return exc
-    ok = [m for m in mets if m["status"] == "ok"]
+    ok = [m for m in mets if m["status"] in FINISHED]
     axes: dict[str, dict] = {}
     for axis in AXES:
         axes[axis] = {}
@@ -162,10 +163,12 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
             axes[axis][met] = {"mean": mean, "ci95": half}
     return {
         "point_id": job.point_id,
-        "status": "ok" if len(ok) == len(mets) else "diverged",
+        "status": overall_status([m["status"] for m in mets]),
         "n_seeds": job.n_seeds,
         "n_ok": len(ok),
-        "diverged": [{k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] != "ok"],
+        "diverged": [
+            {k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] == "diverged"
+        ],
         "axes": axes,
         "denoiser": job.denoiser,
         "overrides": list(job.overrides),
@@ -211,7 +214,7 @@ def _check_point_memory(path: Path, cfg: SweepConfig, scenario: Path, pt: Point,
     seeds as one batch): named ``seeds`` (with the duration) when there are several, else
     the key of the estimate; return the estimate, bytes."""
     try:
-        return check_run(built, cfg.seeds, False).total
+        return check_run(built, cfg.seeds, False).variable  # WORKER_MB holds the process and a short run
     except ScenarioError as exc:
         if exc.key == "duration_s" and cfg.seeds > 1:
             dur = f"{pt.scenario.duration_s:g}"

@@ -18,7 +18,7 @@ from pydantic import Field, ValidationError, field_validator
 
 from filters.spec import SpecError, parse_denoiser_spec
 from models.base.errors import ScenarioError, excerpt
-from models.base.schema import StrictModel, error_message, input_text
+from models.base.schema import StrictModel, error_key, error_message, input_text
 from models.base.yamlio import dump_value, is_file, read_yaml
 from sim.core.limits import MAX_SEEDS
 from sim.studies.sweep_identity import canonical_json
@@ -88,7 +88,7 @@ def load_sweep(path: Path) -> SweepConfig:
             msg = "must be 1-100 letters, digits, '.', '_' or '-' (not starting with '.' or '-')" + input_text(e)
         elif e["type"] == "value_error":
             msg = str(e["ctx"]["error"])
-        raise ScenarioError(path, ".".join(str(p) for p in e["loc"]), msg) from None
+        raise ScenarioError(path, error_key(e), msg) from None
     if not cfg.grid:
         raise ScenarioError(path, "grid", "needs at least one key with a non-empty list of values")
     for k, values in cfg.grid.items():

@@ -44,6 +44,7 @@ from filters.kalman_colored import KalmanColoredDenoiser
 from filters.kalman_colored_checks import simulate_model
 from filters.kalman_colored_model import ColoredPlantParams, KalmanColoredParams, build_model
 from filters.wavelet_causal import frequency_response
+from models.base.errors import ScenarioError
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import gyro_error
 from sim.tools.denoise_filters import (
@@ -56,6 +57,7 @@ from sim.tools.denoise_filters import (
     parse_denoisers,
 )
 from sim.tools.denoise_signals import (
+    LOW_BAND_HZ,
     fit_ar2_floor,
     low_band,
     mask_spans,
@@ -65,6 +67,7 @@ from sim.tools.denoise_signals import (
     sine_phasor,
 )
 from sim.tools.gyro_record import REST_COLUMN, read_record
+from sim.tools.gyro_record_checks import fit_failures
 
 __all__ = [
     "SEED_TABLE1",
@@ -93,6 +96,9 @@ DYNAMIC_AMP_DPS = 1.0
 MOTION_STD_DPS = 1.0
 MOTION_S = 120.0
 SWEEP_DISTURBANCE = (1e-5, 1e-4, 1e-3, 1e-2)
+#: The lowest --sample-hz of a record: the response is read at FREQS_HZ and the low band
+#: below LOW_BAND_HZ, which need a rate above twice the highest of them.
+MIN_SAMPLE_HZ = 2.0 * max(*FREQS_HZ, LOW_BAND_HZ)
 U0 = "kalman-colored, u=0"
 
 
@@ -294,10 +300,24 @@ def _synthetic(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantP
             res.colored_vs_ar2.append(row)
 
 
-def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams, rec: Any, fs: float) -> None:
+@dataclass
+class _Prepared:
+    """A record read for the study, its bias removed, and its AR(2) + white floor fit."""
+
+    broad: bool
+    cols: dict[str, np.ndarray]
+    x: np.ndarray
+    bias: float
+    rest_idx: np.ndarray
+    noise: Any
+
+
+def _prepare(rec: Any, fs: float) -> _Prepared:
+    """Read and fit a record, before the long synthetic part (a record that cannot be fitted
+    at ``fs`` is refused first, in one line: ``fit_failures``)."""
     file, column, units = rec.file, rec.column, rec.units
-    name = rec.file.name.removesuffix(".gz").removesuffix(".csv") + f"_{column}"
     broad = rec.rest_column is not None
+    cols: dict[str, np.ndarray] = {}
     if broad:
         cols = read_columns(file, ["t_s", column, REST_COLUMN, "quat_w", "quat_x", "quat_y", "quat_z"])
         x = cols[column] * (180.0 / math.pi if units == "rps" else 1.0)
@@ -309,7 +329,17 @@ def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams
         bias = float(x.mean())
         x = x - bias
         rest_idx = np.arange(x.size)
-    noise = fit_ar2_floor(x[rest_idx] if broad else x, fs)
+    with fit_failures(file, column, fs):
+        noise = fit_ar2_floor(x[rest_idx] if broad else x, fs)
+    return _Prepared(broad, cols, x, bias, rest_idx, noise)
+
+
+def _real(
+    res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams, rec: Any, fs: float, prep: _Prepared
+) -> None:
+    column = rec.column
+    name = rec.file.name.removesuffix(".gz").removesuffix(".csv") + f"_{column}"
+    broad, cols, x, bias, rest_idx, noise = prep.broad, prep.cols, prep.x, prep.bias, prep.rest_idx, prep.noise
     res.models[name] = {
         "ar2_floor_fit": noise.model_dump(),
         "removed_mean_dps": bias,
@@ -393,11 +423,20 @@ def _real(res: StudyResult, specs: list[DenoiserSpec], plant: ColoredPlantParams
 def run_study(files: list[Path], column: str, sample_hz: float, units: str, denoisers: list[str]) -> StudyResult:
     """The whole study (module docstring); raises :class:`ScenarioError` for bad input."""
     specs = parse_denoisers(denoisers)
+    if float(sample_hz) <= MIN_SAMPLE_HZ:
+        raise ScenarioError(
+            "denoise",
+            "--sample-hz",
+            f"{float(sample_hz):g} Hz is not above {MIN_SAMPLE_HZ:g} Hz: the study reads the records at the "
+            f"frequencies {', '.join(f'{f:g}' for f in FREQS_HZ)} Hz and in the band below {LOW_BAND_HZ:g} Hz, "
+            "which need a sample rate above twice the highest",
+        )
     plant = nominal_plant()
     res = StudyResult()
     # read (and refuse) every input before the long synthetic part
     recs = [read_record(Path(f), column, sample_hz, units) for f in files]
+    preps = [_prepare(rec, float(sample_hz)) for rec in recs]  # a record that cannot be fitted: refused now
     _synthetic(res, specs, plant)
-    for rec in recs:
-        _real(res, specs, plant, rec, float(sample_hz))
+    for rec, prep in zip(recs, preps, strict=True):
+        _real(res, specs, plant, rec, float(sample_hz), prep)
     return res
