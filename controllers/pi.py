@@ -20,13 +20,16 @@ included.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from controllers.linear_loop import AxisLoop, LoopReport, modal_step_shares
 from models.base.schema import Pos, StrictModel
+
+if TYPE_CHECKING:  # the linear model (python-control, scipy) is imported by the design, not
+    # by the schema: a scenario the schema refuses must not pay seconds for it
+    from controllers.linear_loop import AxisLoop, LoopReport
 
 __all__ = ["ClosedLoopSpec", "PIGains", "ControllerConfig", "DesignError", "design_pi", "check_design"]
 
@@ -135,6 +138,8 @@ def check_design(loop: AxisLoop, spec: ClosedLoopSpec, axis: str, strict: bool =
     rep = loop.report()
     target = np.exp(complex(-xi * wn, wn * math.sqrt(1 - xi * xi)) * t)
     cl = loop.closed_loop()["command"]
+    from controllers.linear_loop import modal_step_shares
+
     pz, shares = modal_step_shares(cl)
     for q in rep.poles_z:
         if abs(q - target) < 1e-6 * max(1, abs(target)) or abs(q - np.conj(target)) < 1e-6:

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field, ValidationError
+from pydantic import ValidationError
 
 from filters.base import Denoiser
+from filters.config import DenoiserConfig, DenoiserSpecError
 from filters.conformance import instance_problems, protocol_problems
 from filters.kalman_ar2 import KalmanAR2Denoiser
 from filters.kalman_colored import KalmanColoredDenoiser
@@ -24,7 +25,7 @@ from filters.plugins import PluginError, Registry
 from filters.simple import LowpassDenoiser, NoneDenoiser
 from filters.wavelet import WaveletDenoiser
 from filters.wavelet_causal import CausalWaveletDenoiser
-from models.base.schema import StrictModel, error_message
+from models.base.schema import error_message
 
 __all__ = [
     "DenoiserConfig",
@@ -75,21 +76,6 @@ for _cls in (
 def known() -> list[str]:
     """Names of the registered denoisers, built-in and plug-in."""
     return REGISTRY.known()
-
-
-class DenoiserConfig(StrictModel):
-    """The denoiser in the gyro feedback path."""
-
-    name: str = Field("none", description="Registered denoiser name (see `known()`).")
-    params: dict[str, Any] = Field(default_factory=dict, description="The denoiser's own parameters (see its Params).")
-
-
-class DenoiserSpecError(ValueError):
-    """Unknown denoiser or bad parameters; ``key`` is the dotted scenario key."""
-
-    def __init__(self, key: str, message: str) -> None:
-        self.key = key
-        super().__init__(message)
 
 
 def denoiser_class(name: str) -> type:

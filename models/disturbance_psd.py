@@ -35,7 +35,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.fft import next_fast_len
 
 from models.disturbance import AccelPSD, RatePSD
 from models.rng import stream
@@ -136,6 +135,8 @@ def psd_integral(component: RatePSD | AccelPSD, f_lo: float = 0.0, f_hi: float =
 
 
 def _fft_length(n_ticks: int, fs: float, f_min: float) -> int:
+    from scipy.fft import next_fast_len  # here: the scenario checks import this module, scipy they need not
+
     n_res = math.ceil(8.0 * fs / f_min)
     return int(next_fast_len(max(n_ticks, min(n_res, _MAX_FFT)), real=True))
 

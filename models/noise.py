@@ -27,7 +27,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import linalg, signal
+
+# scipy (about 2 s to import here) is imported by the functions that use it: the gyro schema
+# imports this module, and a scenario that the schema refuses must not pay for scipy
 
 __all__ = [
     "FLICKER_CORNERS_HZ",
@@ -157,6 +159,8 @@ def ar_stationary_cov(coefficients: Sequence[float], driving_std: float) -> np.n
     f[1:, :-1] = np.eye(p - 1)
     q = np.zeros((p, p))
     q[0, 0] = driving_std**2
+    from scipy import linalg
+
     cov = linalg.solve_discrete_lyapunov(f, q)
     return 0.5 * (cov + cov.T)
 
@@ -274,6 +278,8 @@ def ar_process(
     state = chol @ init.standard_normal(p)
     past = state[::-1]
     w_f = fwd.standard_normal(n_pos) * driving_std
+    from scipy import signal
+
     zi_f = signal.lfiltic([1.0], den, y=state)
     pos = signal.lfilter([1.0], den, w_f, zi=zi_f)[0]
     n_back = max(n_neg - p, 0)
@@ -314,6 +320,8 @@ def flicker(
     w_f = fwd.standard_normal((n_pos, nc)) * gain
     w_b = bwd.standard_normal((max(n_neg - 1, 0), nc)) * gain
     out = np.zeros(n_neg + n_pos)
+    from scipy import signal
+
     for i in range(nc):
         den = [1.0, -phi[i]]
         pos = signal.lfilter([1.0], den, w_f[:, i], zi=[phi[i] * x0[i]])[0]
@@ -333,6 +341,8 @@ def lowpass2(bandwidth_hz: float, damping: float, fs: float, method: str = "zoh"
     """
     wn = 2.0 * np.pi * bandwidth_hz
     num, den = [wn**2], [1.0, 2.0 * damping * wn, wn**2]
+    from scipy import signal
+
     bd, ad, _ = signal.cont2discrete((num, den), 1.0 / fs, method=method)
     bd = np.ravel(bd)
     bd = np.concatenate((np.zeros(3 - bd.size), bd))

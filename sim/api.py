@@ -22,15 +22,22 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.predict import METRICS as PREDICTED_KEYS
-from controllers.predict import Prediction as ModelPrediction
-from sim.core.resolve import Resolved
-from sim.core.runner import SimResult
 from sim.core.scenario import Scenario
 from sim.core.trace import AXES, RunTrace
+
+if TYPE_CHECKING:
+    from controllers.predict import Prediction as ModelPrediction
+    from sim.core.resolve import Resolved
+    from sim.core.runner import SimResult
+
+# Importing this module costs only the schema (pydantic, the strict YAML reader): the
+# resolver, the runner and the linear model (MuJoCo, numba, python-control, scipy: seconds)
+# are imported by the functions that need them, so that ``losim`` refuses a scenario that
+# fails its schema in well under a second (``tests/unit/test_import_light.py``).
 
 __all__ = [
     "load",
@@ -45,8 +52,18 @@ __all__ = [
     "Prediction",
     "check_out_dir",
     "METRIC_KEYS",
-    "PREDICTED_KEYS",
+    "PREDICTED_KEYS",  # noqa: F822 - a module __getattr__ (PEP 562): imported on first use
 ]
+
+
+def __getattr__(name: str):
+    """``PREDICTED_KEYS`` (``controllers.predict.METRICS``), imported on first use (PEP 562)."""
+    if name == "PREDICTED_KEYS":
+        from controllers.predict import METRICS
+
+        return METRICS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: The per-axis metrics of a run (``sim.core.metrics.axis_metrics``), units in the names.
 METRIC_KEYS = (
@@ -89,10 +106,10 @@ def resolve(
     ``controller.strict: true``) refuses a design that leaves a slow, lightly damped mode
     instead of warning about it (``Resolved.reports[axis].warnings``).
     """
-    from sim.core.resolve import resolve as _resolve
-
     sets = list(sets)
     if isinstance(scenario, Scenario):
+        from sim.core.resolve import resolve as _resolve
+
         if sets:
             raise TypeError("resolve(Scenario, sets): apply the sets when loading: load(path, sets)")
         if strict:
@@ -103,7 +120,10 @@ def resolve(
     if strict:
         sets.append("controller.strict=true")
     path = Path(scenario)
-    return _resolve(load(path, sets), path)
+    scn = load(path, sets)  # the schema's refusals come before the resolver is imported
+    from sim.core.resolve import resolve as _resolve
+
+    return _resolve(scn, path)
 
 
 def simulate(
@@ -123,6 +143,7 @@ def simulate(
     A batch that cannot fit in the machine's memory is refused first
     (:class:`ScenarioError`, ``sim.core.limits``).
     """
+    from sim.core.resolve import Resolved
     from sim.core.runner import simulate as _simulate
 
     if not isinstance(resolved, Resolved):
@@ -229,6 +250,8 @@ class PredictedMetrics:
 
     @classmethod
     def from_dict(cls, d: dict[str, float]) -> PredictedMetrics:
+        from controllers.predict import METRICS as PREDICTED_KEYS
+
         return cls(**{k: _opt(d.get(k)) for k in PREDICTED_KEYS})
 
     def as_dict(self) -> dict[str, float]:

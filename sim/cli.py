@@ -12,10 +12,10 @@ exception no check anticipated is exit code 3, with the trace in a file
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, NoReturn
 
-import numpy as np
 import typer
 
 from models.base.errors import ScenarioError
@@ -54,14 +54,20 @@ def _fail(msg: str, code: int = 2) -> NoReturn:
 
 def _input_errors() -> tuple[type[Exception], ...]:
     """The exceptions that mean "the user's input is wrong" (exit code 2)."""
-    from filters.registry import DenoiserSpecError
+    from filters.config import DenoiserSpecError
 
     return (ScenarioError, DenoiserSpecError)
 
 
-def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> list[str]:
+def _denoiser_specs(
+    text: str, command: str, option: str = "--denoisers", then: Callable[[], None] | None = None
+) -> list[str]:
     """The comma-separated denoiser specs of ``option`` of ``command`` (``filters.spec``); a
-    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``."""
+    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``.
+
+    ``then`` runs once the list's syntax has passed, before the denoisers' classes are
+    imported to complete their parameters (seconds: python-control, scipy, numba): the
+    light checks of the command's other inputs (:func:`_check_scenario`)."""
     from filters.spec import SpecError, split_denoiser_specs
     from sim.studies.sweep_identity import denoiser_key
 
@@ -74,6 +80,8 @@ def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> lis
         fail(str(exc))
     if not specs:
         fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
+    if then is not None:
+        then()
     seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
         try:
@@ -107,6 +115,25 @@ def _check_executor(executor: str, address: str | None) -> None:
         _fail(f"--address: a Ray cluster address needs --executor ray (the executor is {executor})")
 
 
+def _check_scenario(scenario: Path, sets: list[str]) -> None:
+    """Refuse ``scenario`` with ``sets`` for what its schema refuses (YAML, schema, ``--set``:
+    ``sim.core.scenario.load_scenario``) before a command imports the modules of its work.
+
+    The command line is light until a command needs more: this module and the dispatch
+    import typer, the strict YAML reader and the schema (pydantic), and a command imports the
+    simulator, the linear model and the plots (MuJoCo, numba, python-control, scipy,
+    matplotlib, rerun: seconds) only once its input has passed these checks, so a refusal
+    of the input takes well under a second (``tests/unit/test_import_light.py``).  The
+    commands whose own code loads the scenario first (``run``, ``validate``) need not call it.
+    """
+    from sim.core.scenario import load_scenario
+
+    try:
+        load_scenario(scenario, sets)
+    except ScenarioError as exc:
+        _fail(exc.one_line())
+
+
 def _one_line(exc: Exception, scenario: Path) -> str:
     """``FILE: KEY: MESSAGE`` of an input error (a DenoiserSpecError knows only its key)."""
     if isinstance(exc, ScenarioError):
@@ -118,13 +145,16 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
-    from sim.output.run_report import check_run_command
 
     try:
         built = api.resolve(scenario, _sets(set_, strict))
+        from sim.output.run_report import check_run_command
+
         check_run_command(built, 1)  # what `losim run` will refuse
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
+    import numpy as np
+
     typer.echo(f"{scenario}: ok ({built.scenario.name}, {built.n_ticks} ticks)")
     for axis, r in built.reports.items():
         poles = ", ".join(
@@ -214,9 +244,19 @@ def bench(
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
+
+    def check_scenarios() -> None:
+        _check_scenario(scenario, [])
+        if batch_runs > 0 or denoiser_costs:
+            _check_scenario(batch_scenario, [])
+
+    if batch_runs > 0:
+        specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers", then=check_scenarios)
+    else:
+        specs = []
+        check_scenarios()
     from sim.tools.bench import run_batch_bench, run_bench
 
-    specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers") if batch_runs > 0 else []
     try:
         run_bench(scenario, duration_s, repeats)
         if batch_runs > 0:
@@ -284,14 +324,14 @@ def compare(
     ] = None,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
-    from sim.output.compare_report import compare_main
-
     _check_executor(executor, address)
     if seeds_per_task is not None and executor != "ray":
         _fail("--seeds-per-task: batches of seeds are tasks of --executor ray")
+    sets = _sets(set_, strict)
+    specs = _denoiser_specs(denoisers, "compare", then=lambda: _check_scenario(scenario, sets))
+    from sim.output.compare_report import compare_main
+
     try:
-        specs = _denoiser_specs(denoisers, "compare")
-        sets = _sets(set_, strict)
         code = compare_main(scenario, specs, seeds, sets, out, configs, executor, address, seeds_per_task)
     except ScenarioError as exc:
         _fail(exc.one_line())
@@ -313,7 +353,6 @@ def sweep(
     from rich.console import Console
 
     from sim.core.outdir import resolve_out
-    from sim.output.sweep_report import best_heatmap, summary_table
     from sim.studies.sweep import load_sweep, run_sweep
 
     _check_executor(executor, address)
@@ -332,6 +371,8 @@ def sweep(
         )
     except ScenarioError as exc:
         _fail(exc.one_line())
+    from sim.output.sweep_report import best_heatmap, summary_table  # matplotlib: after the work
+
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")
@@ -398,6 +439,7 @@ def analyze(
     strict: StrictOpt = False,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
+    _check_scenario(scenario, _sets(set_, strict))
     from sim.output.analyze_report import analyze_main
 
     try:

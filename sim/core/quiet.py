@@ -10,11 +10,15 @@ sweep's spawned workers) unless the user asked for them with ``-W`` or ``PYTHONW
 
 from __future__ import annotations
 
+import importlib.abc
+import importlib.machinery
+import importlib.util
 import os
 import sys
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 __all__ = ["quiet_mujoco", "quiet_python_warnings"]
 
@@ -23,17 +27,59 @@ def _drop(_msg: str) -> None:
     """A MuJoCo warning's text, not shown (see :func:`quiet_mujoco`)."""
 
 
+class _SilenceOnImport(importlib.abc.MetaPathFinder):
+    """Finds nothing itself: on the import of ``mujoco`` (once) it leaves the finding to the
+    other finders and has the loaded module's warnings dropped (``on_import(module)``)."""
+
+    def __init__(self, on_import: Callable[[Any], None]) -> None:
+        self.on_import = on_import
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> importlib.machinery.ModuleSpec | None:
+        if name != "mujoco":
+            return None
+        self.remove()
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.loader is not None:
+            exec_module, on_import = spec.loader.exec_module, self.on_import
+
+            def exec_then_silence(module: Any) -> None:
+                exec_module(module)
+                on_import(module)
+
+            spec.loader.exec_module = exec_then_silence  # type: ignore[method-assign]
+        return spec
+
+    def remove(self) -> None:
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+
+
 @contextmanager
 def quiet_mujoco() -> Iterator[None]:
-    """MuJoCo's warning text dropped while the block runs; the previous handler restored."""
-    import mujoco
+    """MuJoCo's warning text dropped while the block runs; the previous handler restored.
 
-    old = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(_drop)
+    MuJoCo is not imported for this (a command that refuses its input never imports it,
+    ``tests/unit/test_import_light.py``): if it is not imported yet, it is silenced when
+    the block imports it."""
+    state: dict[str, Any] = {}
+
+    def silence(mujoco: Any) -> None:
+        state["module"], state["old"] = mujoco, mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(_drop)
+
+    hook = None
+    if "mujoco" in sys.modules:
+        silence(sys.modules["mujoco"])
+    else:
+        hook = _SilenceOnImport(silence)
+        sys.meta_path.insert(0, hook)
     try:
         yield
     finally:
-        mujoco.set_mju_user_warning(old)
+        if hook is not None:
+            hook.remove()
+        if "module" in state:
+            state["module"].set_mju_user_warning(state["old"])
 
 
 @contextmanager

@@ -18,34 +18,36 @@ from dataclasses import dataclass, field
 from dataclasses import replace as _replace
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
-from pydantic import ValidationError
 
-from controllers.blocks.amplifier import amplifier_block
-from controllers.blocks.base import Block
-from controllers.blocks.denoiser import denoiser_block
-from controllers.blocks.gyro_path import gyro_block
-from controllers.blocks.pi import pi_block, with_gains
-from controllers.blocks.registry import BLOCKS
-from controllers.linear_loop import AxisLoop, LoopReport
-from controllers.pi import DesignError, PIGains, check_design, design_pi
-from filters.base import Denoiser
-from filters.kalman_colored_plant import PlantContext
-from filters.plugins import PluginError, UnknownNameError
-from filters.registry import DenoiserSpecError, make_denoiser
 from models.base.axes import AXES
 from models.base.errors import ScenarioError
-from models.base.schema import error_message
 from models.base.yamlio import is_file
-from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, build_mjcf
-from models.gyro import GyroConfig, resolve_gyro
-from models.gyro_signal import GyroSignal, gyro_signal
+from models.gimbal import SENSOR_LAYOUT, MotorParams
+from models.gyro import resolve_gyro
 from models.motor import resolve_motor
-from sim.core import kernel
 from sim.core.limits import check_latency
-from sim.core.scenario import Scenario
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from controllers.blocks.base import Block
+    from controllers.linear_loop import AxisLoop, LoopReport
+    from filters.base import Denoiser
+    from filters.kalman_colored_plant import PlantContext
+    from models.gimbal import AxisPlant
+    from models.gyro import GyroConfig
+    from models.gyro_signal import GyroSignal
+    from sim.core import kernel
+    from sim.core.scenario import Scenario
+
+# Importing this module is light (the schema's models): MuJoCo, numba (the blocks, the
+# kernel) and python-control and scipy (the linear model, the gyro path, the denoisers) are
+# imported by :func:`resolve` after the checks that need none of them, and by the methods
+# that use them; a scenario refused by those checks costs no second of imports
+# (``tests/unit/test_import_light.py``).
 
 __all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
 
@@ -76,11 +78,15 @@ class Resolved:
     @cached_property
     def model(self) -> mujoco.MjModel:
         """The compiled MuJoCo model (from :attr:`xml`)."""
+        import mujoco
+
         return mujoco.MjModel.from_xml_string(self.xml)
 
     @cached_property
     def layout(self) -> kernel.Layout:
         """The kernel layout of :attr:`blocks`."""
+        from sim.core import kernel
+
         return kernel.layout(self.blocks)
 
     def __getstate__(self) -> dict:
@@ -104,11 +110,15 @@ class Resolved:
     @property
     def plant_context(self) -> PlantContext:
         """What a plant-aware denoiser needs of the loop (``filters.kalman_colored``)."""
+        from filters.kalman_colored_plant import PlantContext
+
         amp = self.scenario.motor.amplifier.mode
         return PlantContext(self.plants, self.motors, amp, float(self.scenario.physics_hz), self.signal)
 
     def new_denoiser(self) -> Denoiser:
         """A fresh denoiser of the scenario's kind at the control rate."""
+        from filters.registry import DenoiserSpecError, make_denoiser
+
         try:
             return make_denoiser(
                 self.scenario.denoiser, self.scenario.control_hz, gyro=self.gyro, plant=self.plant_context
@@ -118,6 +128,8 @@ class Resolved:
 
     def with_denoiser(self, den: Denoiser) -> Resolved:
         """The same loop with another denoiser instance in the denoiser block (gains kept)."""
+        from controllers.blocks.denoiser import denoiser_block
+
         blk = denoiser_block(den, self.scenario.control_hz)
         blocks = tuple(blk if b.name == "denoiser" else b for b in self.blocks)
         loops = {a: _replace(lp, blocks=blocks) for a, lp in self.loops.items()}
@@ -151,6 +163,20 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     gyro = resolve_gyro(scn.gyro, file)
     check_latency(scn, gyro.latency_s, file)
     motors, peaks = _motor_params(scn, file)
+    # the checks above need none of these (seconds of imports: MuJoCo, numba, python-control, scipy)
+    import mujoco
+
+    from controllers.blocks.amplifier import amplifier_block
+    from controllers.blocks.denoiser import denoiser_block
+    from controllers.blocks.gyro_path import gyro_block
+    from controllers.blocks.pi import pi_block
+    from controllers.linear_loop import AxisLoop
+    from controllers.pi import DesignError, check_design, design_pi
+    from filters.kalman_colored_plant import PlantContext
+    from filters.registry import DenoiserSpecError, make_denoiser
+    from models.gimbal import axis_plants, build_mjcf
+    from models.gyro_signal import gyro_signal
+
     amp = scn.motor.amplifier
     try:
         with np.errstate(all="ignore"):
@@ -264,6 +290,9 @@ def pin_gains(resolved: Resolved, gains_from: Resolved) -> Resolved:
     all variants): the PI block rebuilt (``controllers.blocks.pi.with_gains``), the loops
     and their reports anew, and the scenario's controller stating the gains it now has
     (``closed_loop: null``, ``gains``), as a scenario with those gains would resolve."""
+    from controllers.blocks.pi import with_gains
+    from controllers.pi import PIGains
+
     pi = next(b for b in resolved.blocks if b.name == "pi")
     for i, axis in enumerate(AXES):
         src = gains_from.loops[axis]
@@ -285,6 +314,12 @@ def resolve_pinned(scn: Scenario, file: str | Path | None, gains_from: Resolved)
 
 def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
     """The optional blocks the scenario switches on (``blocks.<name>``), in the order given."""
+    from pydantic import ValidationError
+
+    from controllers.blocks.registry import BLOCKS
+    from filters.plugins import PluginError, UnknownNameError
+    from models.base.schema import error_message
+
     out = []
     for name, params in (scn.blocks or {}).items():
         try:
@@ -310,6 +345,8 @@ def _linear_model(file: Path | None, key: str, axis: str) -> Iterator[None]:
         with np.errstate(all="ignore"):
             yield
     except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError, FloatingPointError) as exc:
+        from controllers.pi import DesignError
+
         if isinstance(exc, (DesignError, ScenarioError)):
             raise
         raise ScenarioError(

@@ -21,7 +21,7 @@ from typing import Any, Literal, get_args
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from controllers.pi import ControllerConfig
-from filters.registry import DenoiserConfig
+from filters.config import DenoiserConfig
 from models.base.errors import ScenarioError
 from models.base.schema import NonNeg, Pos, StrictModel, base_message, input_text
 from models.base.ticks import run_ticks

@@ -11,15 +11,16 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.isolation import PRIMARY_BASE_AXIS
-from controllers.predict import SOURCES
 from models.base.errors import ScenarioError
 from sim.core.trace import AXES
-from sim.output.analyze_plots import plot_bode, plot_budget, plot_isolation, plot_sensitivity
-from sim.studies.analyze import AnalyzeResult, analyze
+
+if TYPE_CHECKING:  # imported where used: the linear model (python-control, scipy) and the plots
+    # cost seconds, and an analysis refused for its scenario or its output folder needs neither
+    from sim.studies.analyze import AnalyzeResult
 
 __all__ = ["result_dict", "write_outputs", "print_tables", "analyze_main"]
 
@@ -106,7 +107,9 @@ def write_outputs(res: AnalyzeResult, out: Path) -> None:
     """``analyze.json``, ``isolation.csv``, ``budget.csv``, ``cumulative_psd.csv`` (the
     cumulative weighted PSD of the LOS error: jitter and exposure jitter, µrad², all
     sources) and the PNGs into ``out``."""
+    from controllers.predict import SOURCES
     from sim.core.results import write_json
+    from sim.output.analyze_plots import plot_bode, plot_budget, plot_isolation, plot_sensitivity
 
     write_json(out / "analyze.json", result_dict(res))
     with open(out / "isolation.csv", "w", newline="") as fh:
@@ -146,6 +149,9 @@ def write_outputs(res: AnalyzeResult, out: Path) -> None:
 def print_tables(res: AnalyzeResult, console) -> None:
     """Rich tables: loop figures, isolation, predictions and the jitter budget."""
     from rich.table import Table
+
+    from controllers.isolation import PRIMARY_BASE_AXIS
+    from controllers.predict import SOURCES
 
     t = Table(
         title=f"losim analyze · {res.scenario} · loop: model (continuous plant) | model as simulated "
@@ -241,13 +247,15 @@ def analyze_main(scenario: Path, sets: list[str], out: Path | None) -> int:
     """
     from rich.console import Console
 
-    from filters.registry import DenoiserSpecError
+    from filters.config import DenoiserSpecError
     from sim.core.atomic import atomic_dir
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
     scenario = Path(scenario)
     out = resolve_out(out, [scenario], lambda: load_scenario(scenario, list(sets)).name, "-analyze")  # before any work
+    from sim.studies.analyze import analyze
+
     try:
         res = analyze(scenario, list(sets))
     except DenoiserSpecError as exc:

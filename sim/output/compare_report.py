@@ -5,15 +5,18 @@ from __future__ import annotations
 import csv
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from sim.core.atomic import atomic_dir
-from sim.core.results import write_json
 from sim.core.trace import AXES
-from sim.studies.compare import CompareResult, check_denoisers, load_configs, run_compare, run_configs
+
+if TYPE_CHECKING:  # imported where used: the run's modules (MuJoCo, numba, python-control) cost
+    # seconds, and a comparison refused for its scenario or its output folder needs none of them
+    from sim.studies.compare import CompareResult
 
 __all__ = ["compare_tables", "compare_main", "write_outputs"]
 
@@ -104,6 +107,8 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+    from sim.core.results import write_json
+
     write_json(out / "summary.json", cr.summary)
     plot_psd(cr, out / "los_psd.png")
     plot_boxes(cr, out / "jitter_box.png")
@@ -133,6 +138,8 @@ def compare_main(
 
     inputs = [path] + ([configs_file] if configs_file is not None else [])
     out = resolve_out(out, inputs, lambda: load_scenario(path, sets).name, "-compare")  # before any run
+    from sim.studies.compare import check_denoisers, load_configs, run_compare, run_configs
+
     if configs_file is not None:
         configs = load_configs(configs_file)
     else:

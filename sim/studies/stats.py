@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
 
 __all__ = ["mean_ci", "block_values"]
 
@@ -26,5 +25,7 @@ def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.nda
     m = v.mean(axis=0)
     if n < 2:
         return m, np.full_like(m, math.inf)
+    from scipy import stats  # here, not at the top: importing scipy.stats costs about a second
+
     h = stats.t.ppf(0.5 + level / 2, n - 1) * v.std(axis=0, ddof=1) / math.sqrt(n)
     return m, h

@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
+if TYPE_CHECKING:  # imported by the timing itself: a refused scenario costs no MuJoCo import
+    import mujoco
 
 __all__ = ["run_bench", "measure_single"]
 
 
 def _bare(model: mujoco.MjModel, n_steps: int) -> float:
+    import mujoco
+
     d = mujoco.MjData(model)
     step = mujoco.mj_step
     t0 = time.perf_counter()

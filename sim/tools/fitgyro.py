@@ -30,16 +30,19 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from models.base.yamlio import dump_yaml
-from models.characterisation import allan_deviation, allan_fit
-from models.characterisation.allan_fit import AllanFit
 from models.gyro import GyroConfig
 from models.noise import ar_stationary_cov
-from sim.tools.gyro_fit import PRESET_TERMS, GyroFit, RoundTrip, fit_record, log_bins, round_trip
 from sim.tools.gyro_record import REST_COLUMN, REST_TRIM_S, read_record
+
+if TYPE_CHECKING:  # the fit (allantools, scipy) is imported by the functions that use it: a
+    # record refused by read_record (the file, the column, the values) costs no second of imports
+    from models.characterisation.allan_fit import AllanFit
+    from sim.tools.gyro_fit import GyroFit, RoundTrip
 
 __all__ = [
     "preset_dicts",
@@ -183,6 +186,9 @@ def _plots(fit: GyroFit, out: Path, name: str) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from models.characterisation import allan_deviation, allan_fit
+    from sim.tools.gyro_fit import PRESET_TERMS, log_bins
 
     a = fit.allan
     c = a.curve
@@ -395,6 +401,8 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
     out = Path(out)
     check_out_dir(out, [file])  # before any work
     rec = read_record(Path(file), column, sample_hz, units)
+    from sim.tools.gyro_fit import fit_record, round_trip
+
     fit = fit_record(rec, float(sample_hz))
     ieee, _ = preset_dicts(fit)
     rt = round_trip(fit, ieee)
