@@ -420,10 +420,11 @@ def denoise(
     out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
+    specs = _denoiser_specs(denoisers, "denoise")
     from sim.tools.denoise import denoise_main
 
     try:
-        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers, "denoise"), out)
+        code = denoise_main(files or [], column, sample_hz, units, specs, out)
     except _input_errors() as exc:
         _fail(_one_line(exc, files[0] if files else Path("denoise")))
     raise typer.Exit(code)

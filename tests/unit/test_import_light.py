@@ -1,0 +1,188 @@
+"""The command line is import-light (issue 9, "within 5 s for anything refused").
+
+A structural check, not a timing: a refusal of the input that the schema (or the command
+line, or a stated cap that needs no model) can make must not import the heavy libraries,
+which cost seconds before anything is parsed (python-control and scipy.signal about 3 s
+of CPU here, numba, MuJoCo, matplotlib, rerun, PyWavelets about 0.3-0.7 s each).
+
+One subprocess imports the CLI and the modules of the commands (which must themselves be
+light), then forks one child per case: the child runs ``losim ARGS`` in-process (as the
+console script does) and reports its exit code, its stderr and the heavy libraries in
+``sys.modules`` when it exits.  Each case must exit 2 with one ``losim: `` line and have
+imported none of :data:`HEAVY`.  A case fails when a module of its path imports one of them
+at its top (move the import into the function that needs it, after the input is checked)
+or when a check moves after the import of the work's modules.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.paths import DATA, ROOT
+
+#: Libraries that no refusal of the input may import (top-level package names).
+HEAVY = ("control", "scipy", "matplotlib", "mujoco", "numba", "rerun", "ray", "pywt", "allantools", "filterpy")
+MINIMAL = DATA / "scenarios" / "minimal.yaml"
+
+_PROBE = r"""
+import io, json, os, sys
+HEAVY = set(json.loads(sys.argv[1]))
+
+def heavy():
+    return sorted({m.split(".")[0] for m in sys.modules} & HEAVY)
+
+import sim.cli, sim.api, sim.core.scenario, sim.core.resolve  # the dispatch and the library's entry
+import sim.output.run_report, sim.output.compare_report, sim.output.analyze_report  # the commands' modules
+import sim.tools.fitgyro, sim.tools.bench, sim.studies.sweep
+out = {"import": heavy(), "cases": []}
+for argv in json.load(sys.stdin):
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(r)
+        sys.stdout, sys.stderr = io.StringIO(), io.StringIO()
+        code = 0
+        try:
+            sys.argv = ["losim", *argv]
+            sim.cli.main()
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException as exc:  # reported, not raised: the parent reads the pipe
+            code = f"{type(exc).__name__}: {exc}"
+        msg = {"argv": argv, "code": code, "stderr": sys.stderr.getvalue(), "heavy": heavy()}
+        os.write(w, json.dumps(msg).encode())
+        os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as fh:
+        data = fh.read()
+    os.waitpid(pid, 0)
+    out["cases"].append(json.loads(data))
+print(json.dumps(out))
+"""
+
+
+def _files(tmp: Path) -> dict[str, Path]:
+    """The defective inputs, each one defect away from a valid file."""
+    text = MINIMAL.read_text()
+    f = {
+        "yaml": tmp / "yaml.yaml",
+        "schema": tmp / "schema.yaml",
+        "dup": tmp / "dup.yaml",
+        "sweep_yaml": tmp / "sweep_yaml.yaml",
+        "sweep_schema": tmp / "sweep_schema.yaml",
+        "csv": tmp / "g.csv",
+        "rrd": tmp / "bad.rrd",
+        "afile": tmp / "afile",
+    }
+    f["yaml"].write_text(text + "gyro: [\n")
+    f["schema"].write_text(text.replace("duration_s: 2.5", 'duration_s: "2.5"'))
+    f["dup"].write_text(text + "seed: 4\n")
+    f["sweep_yaml"].write_text(f"scenario: {MINIMAL}\nname: s\ngrid: {{seed: [1, 2]\n")
+    f["sweep_schema"].write_text(f"scenario: {MINIMAL}\nname: s\ngrid: {{seed: [1, 2]}}\nseeds: yes\n")
+    f["csv"].write_text("t_s,gyro_x_dps\n0,0.1\n0.01,0.2\n")
+    f["rrd"].write_text("not a recording\n")
+    f["afile"].write_text("x\n")
+    return f
+
+
+def _cases(f: dict[str, Path]) -> list[list[str]]:
+    m = str(MINIMAL)
+    return [
+        # usage (typer/click)
+        ["run"],
+        ["run", m, "--seeds", "0"],
+        ["compare", m, "--seeds", "1"],
+        ["bench", "--repeats", "0"],
+        ["fit-gyro", str(f["csv"]), "--column", "gyro_x_dps", "--sample-hz", "-1"],
+        ["view", str(f["rrd"]), "--web", "--web-port", "70000"],
+        # YAML, schema, --set, a missing file: every command that reads a scenario
+        *(
+            [cmd, str(f[k])]
+            for cmd in ("validate", "run", "compare", "analyze")
+            for k in ("yaml", "schema", "dup")
+        ),
+        ["validate", m, "--set", "duration_s=abc"],
+        ["run", m, "--set", "nokey"],
+        ["run", m, "--set", "seed=0x10"],
+        ["compare", m, "--set", "gyro.noise.model=1:30"],
+        ["analyze", m, "--set", "metrics.window_s=yes"],
+        ["validate", "nofile.yaml"],
+        ["run", "nofile.yaml"],
+        ["bench", "--scenario", str(f["yaml"])],
+        ["bench", "--scenario", m, "--batch-scenario", str(f["schema"])],
+        # caps that need no model; the output folder; the command line's lists
+        ["validate", m, "--set", "gyro.latency_s=5"],
+        ["run", m, "--out", str(f["afile"])],
+        ["analyze", m, "--out", str(f["afile"])],
+        ["compare", m, "--denoisers", ",,,"],
+        ["denoise", "--denoisers", ",,,"],
+        # the other inputs: a sweep file, a gyro record, a recording
+        ["sweep", str(f["sweep_yaml"])],
+        ["sweep", str(f["sweep_schema"])],
+        ["sweep", "nofile.yaml"],
+        ["fit-gyro", "nofile.csv", "--column", "gyro_x_dps", "--sample-hz", "100"],
+        ["fit-gyro", str(f["csv"]), "--column", "nope", "--sample-hz", "100"],
+        ["fit-gyro", str(f["csv"]), "--column", "gyro_x_dps", "--sample-hz", "100"],  # too short
+        ["fit-gyro", str(f["csv"]), "--column", "gyro_x_dps", "--sample-hz", "100", "--out", str(f["afile"])],
+        ["view", "nofile.rrd"],
+        ["view", str(f["rrd"])],
+    ]
+
+
+@pytest.fixture(scope="module")
+def probe(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    tmp = tmp_path_factory.mktemp("light")
+    cases = _cases(_files(tmp))
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "XDG_CONFIG_HOME": str(tmp), "XDG_DATA_HOME": str(tmp)}
+    proc = subprocess.run(
+        [sys.executable, "-c", _PROBE, json.dumps(HEAVY)],
+        input=json.dumps(cases),
+        capture_output=True,
+        text=True,
+        cwd=tmp,
+        env=env,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    out["tmp"] = tmp
+    return out
+
+
+def test_the_dispatch_and_the_commands_modules_import_light(probe: dict) -> None:
+    assert probe["import"] == [], f"importing the CLI and its commands' modules imports {probe['import']}"
+
+
+def test_a_refusal_of_the_input_imports_no_heavy_library(probe: dict) -> None:
+    bad = []
+    for c in probe["cases"]:
+        lines = c["stderr"].splitlines()
+        ok = c["code"] == 2 and len(lines) == 1 and lines[0].startswith("losim: ")
+        if not ok or c["heavy"]:
+            bad.append(f"losim {' '.join(c['argv'])}: exit {c['code']}, imported {c['heavy']}: {c['stderr'][-300:]!r}")
+    assert not bad, "\n".join(bad)
+    assert len(probe["cases"]) > 40  # every command is probed
+    assert not any(p.name == "out" for p in probe["tmp"].iterdir())  # and none made an output folder
+
+
+def test_the_probe_sees_a_heavy_import() -> None:
+    """The probe's own check can fail: a command that gets past the light checks imports the
+    heavy libraries, and the probe reports them (an unknown denoiser name is known as such
+    from the registry, which imports every built-in denoiser and python-control with them)."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _PROBE, json.dumps(HEAVY)],
+        input=json.dumps([["compare", str(MINIMAL), "--denoisers", "bogus"]]),
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=300,
+    )
+    case = json.loads(proc.stdout)["cases"][0]
+    assert case["code"] == 2, case
+    assert {"control", "scipy"} <= set(case["heavy"])
