@@ -145,12 +145,12 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
+    from sim.output.run_report import check_run_command, check_run_command_early
 
     try:
+        check_run_command_early(scenario, _sets(set_, strict), 1)  # what `losim run` will refuse, before the design
         built = api.resolve(scenario, _sets(set_, strict))
-        from sim.output.run_report import check_run_command
-
-        check_run_command(built, 1)  # what `losim run` will refuse
+        check_run_command(built, 1)
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
     import numpy as np

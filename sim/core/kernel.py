@@ -47,13 +47,13 @@ import numba as nb
 import numpy as np
 
 from controllers.blocks.base import Block
+from sim.core.trace import RECORDED
 
 __all__ = ["Layout", "layout", "compiled", "kernels", "IV_GYRO", "IV_QUAT", "IV_NBASE", "IV_TRUE", "IV_MOTOR"]
 
 # the index vector iv: offsets in sensordata and actuator ids, named
 IV_GYRO, IV_QUAT, IV_TRUE, IV_NBASE, IV_MOTOR = range(5)  # motors at IV_MOTOR + a, servos after
-#: Recorded signals (two columns each, one per axis), in record order.
-RECORDED = ("w_true", "g", "yf", "drive")
+# RECORDED: the recorded signals (two columns each, one per axis), in record order (sim.core.trace)
 FRAME_SIGNALS = ("gyro_x", "gyro_y", "gyro_z", "w_true", "n_gyro", "r")
 FRAME_PARAMS = ("rate_limit",)
 

@@ -38,6 +38,7 @@ __all__ = [
     "warmup_samples",
     "check_run",
     "check_batch",
+    "check_batch_early",
     "check_disk",
 ]
 
@@ -109,15 +110,18 @@ def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
     Today every tick is held: the record ``(ticks, runs, columns)``, the gyro error and the
     base motion per run, the metrics' work arrays, the recorded run's trace; the gyro error
     is synthesised at the physics rate over the run, its start-up calibration and its
-    latency, one run and axis at a time.
+    latency, one run and axis at a time.  ``built`` needs only its ``scenario`` and its
+    ``gyro`` (merged with its preset): the estimate is the same before the scenario is
+    resolved (:func:`check_batch_early`).
     """
     from sim.core.resolve import N_SENSOR
+    from sim.core.trace import N_REC_BASE
 
     scn = built.scenario
     n = int(scn.n_ticks)
     n_sub = int(scn.n_sub)
     fc = float(scn.control_hz)
-    cols = built.layout.n_rec_base + (N_SENSOR if full_record else 0)
+    cols = N_REC_BASE + (N_SENSOR if full_record else 0)  # the record's columns (Layout.n_rec_base)
     per_tick = _PER_TICK if scn.output.recording else 16
     run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols))
     noise = n * n_sub * _PER_NOISE_SAMPLE  # the run's ticks at the physics rate
@@ -172,6 +176,26 @@ def check_batch(built, n_runs: int, full_record: bool) -> MemoryEstimate:
 
     check_record_index(built.scenario, n_runs, built.file)
     return check_run(built, n_runs, full_record)
+
+
+@dataclass(frozen=True)
+class _Unresolved:
+    """What :func:`check_batch` reads of a resolved scenario, before it is resolved."""
+
+    scenario: object  # sim.core.scenario.Scenario
+    gyro: object  # models.gyro.GyroConfig, merged with its preset
+    file: Path | None
+
+
+def check_batch_early(scn, file: Path | None, n_runs: int, full_record: bool) -> MemoryEstimate:
+    """:func:`check_batch` of the scenario ``scn`` (read from ``file``) before it is resolved:
+    the same refusal, the same numbers, without the gain design and the seconds of imports
+    that resolving costs (MuJoCo, numba, python-control); only the gyro is merged with its
+    preset (``models.gyro.resolve_gyro``).  ``losim run`` and ``losim validate`` call it
+    first."""
+    from models.gyro import resolve_gyro
+
+    return check_batch(_Unresolved(scn, resolve_gyro(scn.gyro, file), file), n_runs, full_record)
 
 
 def check_disk(built, out: Path) -> int:

@@ -15,7 +15,14 @@ import numpy as np
 
 from models.base.axes import AXES, BASE_AXES
 
-__all__ = ["AXES", "BASE_AXES", "RunTrace"]
+__all__ = ["AXES", "BASE_AXES", "RECORDED", "N_REC_BASE", "RunTrace"]
+
+#: The signals the kernel records at every tick (two columns each, one per axis), in record
+#: order (``sim.core.kernel.layout``).
+RECORDED = ("w_true", "g", "yf", "drive")
+#: Columns of a run's record without the full record's sensors: :data:`RECORDED` and the
+#: payload quaternion (``Layout.n_rec_base``; what ``sim.core.limits`` counts per tick).
+N_REC_BASE = 2 * len(RECORDED) + 4
 
 
 @dataclass

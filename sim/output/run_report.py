@@ -35,12 +35,21 @@ def check_run_command(resolved, n_seeds: int = 1) -> None:
     check_batch(resolved, n_seeds, RUN_FULL_RECORD)
 
 
+def check_run_command_early(path: Path, sets: list[str], n_seeds: int = 1) -> None:
+    """:func:`check_run_command` before the scenario is resolved (the same refusal, without
+    the design and its imports: :func:`sim.core.limits.check_batch_early`)."""
+    from sim.core.limits import check_batch_early
+
+    check_batch_early(api.load(path, sets), Path(path), n_seeds, RUN_FULL_RECORD)
+
+
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged)."""
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
 
     out = resolve_out(out, [path], lambda: load_scenario(path, sets).name)  # before the design and run
+    check_run_command_early(path, sets, n_seeds)
     resolved = api.resolve(path, sets)
     check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it

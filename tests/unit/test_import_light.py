@@ -118,6 +118,10 @@ def _cases(f: dict[str, Path]) -> list[list[str]]:
         ["bench", "--scenario", m, "--batch-scenario", str(f["schema"])],
         # caps that need no model; the output folder; the command line's lists
         ["validate", m, "--set", "gyro.latency_s=5"],
+        ["validate", m, "--set", "duration_s=1e7"],
+        ["run", m, "--set", "duration_s=1e7"],
+        ["run", m, "--seeds", "10000", "--set", "duration_s=3000"],
+        ["run", m, "--set", "output.record_seed_index=3"],
         ["run", m, "--out", str(f["afile"])],
         ["analyze", m, "--out", str(f["afile"])],
         ["compare", m, "--denoisers", ",,,"],

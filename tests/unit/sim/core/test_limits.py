@@ -7,7 +7,7 @@ import io
 import pytest
 
 from models.base.errors import ScenarioError
-from sim.core.limits import MAX_LATENCY_TICKS, check_run, estimate_run_bytes
+from sim.core.limits import MAX_LATENCY_TICKS, check_batch, check_batch_early, check_run, estimate_run_bytes
 from sim.core.resolve import resolve
 from sim.core.scenario import load_scenario
 from sim.output.progress import RunProgress
@@ -48,6 +48,23 @@ def test_refusal_names_the_key_the_estimate_and_the_machine(built) -> None:
     assert ei.value.key == "gyro.startup_calibration_s"
     with pytest.raises(ScenarioError, match="fewer seeds"):
         check_run(built, 1000, True, available=2**28)
+
+
+def test_the_early_check_gives_the_resolved_numbers(built) -> None:
+    """``check_batch_early`` (before resolving: ``losim run`` and ``validate`` refuse a batch
+    too big for the machine without the design's imports) estimates what ``check_batch`` of
+    the resolved scenario does, byte for byte; the record's columns are the kernel's."""
+    from sim.core.trace import N_REC_BASE
+
+    assert built.layout.n_rec_base == N_REC_BASE
+    scn = load_scenario(MINIMAL, ["gyro.startup_calibration_s=3", "gyro.bandwidth_hz=300", "physics_hz=4000"])
+    resolved = resolve(scn, MINIMAL)
+    for n, full in ((1, True), (7, False)):
+        assert check_batch_early(scn, MINIMAL, n, full) == check_batch(resolved, n, full)
+    huge = load_scenario(MINIMAL, ["duration_s=1e7"])
+    with pytest.raises(ScenarioError, match="needs about") as ei:
+        check_batch_early(huge, MINIMAL, 1, True)
+    assert ei.value.key == "duration_s" and ei.value.file == str(MINIMAL)
 
 
 def test_a_feasible_run_passes(built) -> None:
