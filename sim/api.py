@@ -384,6 +384,13 @@ class Run:
 
     result: SimResult = field(repr=False)
 
+    def __post_init__(self) -> None:
+        """Settle the runs' outcome once (``sim.core.results.settle``: a run whose metrics
+        overflow ends diverged), so that :attr:`status` is a plain read of the result."""
+        from sim.core.results import settle
+
+        settle(self.result)
+
     @property
     def resolved(self) -> Resolved:
         return self.result.built
@@ -406,12 +413,10 @@ class Run:
 
     @property
     def status(self) -> tuple[str, ...]:
-        _ = self._runs  # the metrics may end a run (non-finite metrics are a divergence)
         return tuple("ok" if s < 0 else "diverged" for s in self.result.status)
 
     @property
     def diverged_at_s(self) -> tuple[float | None, ...]:
-        _ = self._runs
         hz = self.scenario.control_hz
         return tuple(None if s < 0 else float(s / hz) for s in self.result.status)
 

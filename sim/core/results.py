@@ -16,7 +16,7 @@ from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
 
-__all__ = ["run_metrics", "write_json", "predictions", "predictions_with_confidence"]
+__all__ = ["run_metrics", "settle", "write_json", "predictions", "predictions_with_confidence"]
 
 
 def _clean(x):
@@ -150,17 +150,25 @@ def _no_base(scn) -> bool:
     )
 
 
-def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
-    """metrics.json content for every run of ``res`` (status, per-axis metrics; with
-    ``predict=False`` without the linear model's predictions, which a sweep does not use)."""
+def settle(res: SimResult) -> dict[str, np.ndarray] | None:
+    """The per-axis metric arrays of the runs of ``res`` (``sim.core.metrics.axis_metrics``,
+    ``(runs, 2)`` each; ``None`` when the run is too short for the warm-up and a window),
+    computed once and kept on ``res``.
+
+    The first call settles the runs' outcome: a run that finished but whose metrics are not
+    finite ends diverged (:func:`_non_finite_is_divergence`, ``res.status`` and
+    ``res.reasons``), so that after it ``res.status`` is final and every reader agrees (the
+    metrics, the recording, the plots, ``sim.api.Run.status``).  :func:`sim.api.simulate`
+    settles the result it returns; :func:`run_metrics` settles the one it is given."""
+    if res.settled:
+        return res.axis_metrics
     scn = res.built.scenario
     n = res.n_done
-    with np.errstate(all="ignore"):  # an overflow is reported as such below, not warned
-        los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
     mt = scn.metrics
-    ok_len = n / scn.control_hz > mt.warmup_s + mt.window_s
-    if ok_len:
+    met = None
+    if n / scn.control_hz > mt.warmup_s + mt.window_s:
         with np.errstate(all="ignore"):  # an overflow is reported as such below, not warned
+            los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
             met = axis_metrics(
                 los,
                 res.signal("w_true")[:n],
@@ -171,9 +179,19 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
                 mt.window_s,
                 mt.exposure_s,
             )
-    pred, conf = predictions_with_confidence(res) if predict else ({axis: {} for axis in AXES}, {})
-    if ok_len:
         _non_finite_is_divergence(res, met)
+    res.axis_metrics, res.settled = met, True
+    return met
+
+
+def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
+    """metrics.json content for every run of ``res`` (status, per-axis metrics; with
+    ``predict=False`` without the linear model's predictions, which a sweep does not use);
+    the runs' outcome is :func:`settle`'s."""
+    scn = res.built.scenario
+    met = settle(res)
+    ok_len = met is not None
+    pred, conf = predictions_with_confidence(res) if predict else ({axis: {} for axis in AXES}, {})
     out = []
     for i, seed in enumerate(res.seeds):
         if res.status[i] >= 0:

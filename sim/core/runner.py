@@ -54,6 +54,8 @@ class SimResult:
 
     ``rec`` is ``(n_ticks, runs, n_rec)`` with the ``sim.core.kernel`` column layout; ``status``
     is -1 for a run that finished, else the tick at which it diverged, with ``reasons``.
+    ``settled`` and ``axis_metrics`` belong to :func:`sim.core.results.settle`, which ends
+    diverged a finished run whose metrics overflow, once, and keeps the metric arrays.
     """
 
     built: Resolved
@@ -64,6 +66,8 @@ class SimResult:
     status: np.ndarray
     reasons: dict[int, str] = field(default_factory=dict)
     n_done: int = 0
+    settled: bool = False
+    axis_metrics: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     def signal(self, name: str) -> np.ndarray:
         """A recorded signal ``(n_ticks, runs, 2)`` (SI), by name (``w_true``, ``g``, ``yf``, ``drive``)."""

@@ -102,11 +102,7 @@ def _cases(f: dict[str, Path]) -> list[list[str]]:
         ["fit-gyro", str(f["csv"]), "--column", "gyro_x_dps", "--sample-hz", "-1"],
         ["view", str(f["rrd"]), "--web", "--web-port", "70000"],
         # YAML, schema, --set, a missing file: every command that reads a scenario
-        *(
-            [cmd, str(f[k])]
-            for cmd in ("validate", "run", "compare", "analyze")
-            for k in ("yaml", "schema", "dup")
-        ),
+        *([cmd, str(f[k])] for cmd in ("validate", "run", "compare", "analyze") for k in ("yaml", "schema", "dup")),
         ["validate", m, "--set", "duration_s=abc"],
         ["run", m, "--set", "nokey"],
         ["run", m, "--set", "seed=0x10"],
