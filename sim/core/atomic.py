@@ -38,7 +38,6 @@ from __future__ import annotations
 import ctypes
 import errno
 import fcntl
-import hashlib
 import os
 import platform
 import secrets
@@ -48,6 +47,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from models.base.filename import file_name
 from sim.core.lifecycle import fault_point
 from sim.core.outdir import MARKER, MARKER_TEXT, check_replaceable
 
@@ -163,11 +163,9 @@ def _exchange_two_renames(new: Path, target: Path) -> Path | None:
 
 def short_stem(name: str, limit: int = 60) -> str:
     """``name``, or for a long one its start and a hash, short enough for the hidden
-    temporary names beside a folder called ``name`` (file names are at most 255 bytes)."""
-    if len(os.fsencode(name)) <= limit:
-        return name
-    digest = hashlib.sha256(os.fsencode(name)).hexdigest()[:10]
-    return os.fsencode(name)[: limit - 12].decode("utf-8", "ignore") + "~" + digest
+    temporary names beside a folder called ``name`` (file names are at most 255 bytes;
+    :func:`models.base.filename.file_name`)."""
+    return file_name(name, limit)
 
 
 def _prefix(target: Path) -> str:

@@ -31,13 +31,13 @@ exit code 2 at the command line).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from models.base.errors import ScenarioError
+from models.base.filename import file_name
 
 __all__ = [
     "MARKER",
@@ -68,12 +68,9 @@ MARKER_TEXT = (
 
 def safe_component(name: str, limit: int = NAME_LIMIT) -> str:
     """``name`` as one safe file name (see the module docstring); never empty, never
-    ``.``/``..``, never hidden, at most ``limit`` characters, different names never equal."""
-    s = _UNSAFE.sub("_", str(name)).lstrip(".-")
-    if s == str(name) and 0 < len(s) <= limit:
-        return s
-    digest = hashlib.sha256(str(name).encode("utf-8", "surrogatepass")).hexdigest()[:8]
-    return (s[: limit - 9] or "unnamed") + "-" + digest
+    ``.``/``..``, never hidden, at most ``limit`` characters, different names never equal
+    (:func:`models.base.filename.file_name`)."""
+    return file_name(str(name), limit, _UNSAFE)
 
 
 def default_out(name: str, suffix: str = "") -> Path:

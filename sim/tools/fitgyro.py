@@ -25,7 +25,6 @@ the round trip are :mod:`sim.tools.gyro_fit`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import re
@@ -34,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from models.base.filename import file_name
 from models.base.yamlio import dump_yaml
 from models.gyro import GyroConfig
 from models.noise import ar_stationary_cov
@@ -53,6 +53,7 @@ __all__ = [
 _DPH = 3600.0  # deg/s -> deg/h
 _RRW = 3600.0 * 60.0  # deg/s/sqrt(s) -> deg/h/sqrt(h)
 _RAMP = 3600.0**2  # deg/s^2 -> deg/h^2
+_PRESET_UNSAFE = re.compile(r"[^A-Za-z0-9_\-]+")  # what a preset name may not hold
 
 
 # --------------------------------------------------------------------------- presets
@@ -356,15 +357,13 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
 
 
 def preset_name(file: Path, column: str, limit: int = 80) -> str:
-    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``; a longer
-    one than ``limit`` is cut, with 8 hex digits of its hash (file names are at most 255 bytes)."""
+    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``; a changed or
+    longer one than ``limit`` ends with 8 hex digits of its hash
+    (:func:`models.base.filename.file_name`)."""
     stem = Path(file).name
     for ext in (".gz", ".csv"):
         stem = stem.removesuffix(ext)
-    name = re.sub(r"[^A-Za-z0-9_\-]+", "_", f"{stem}_{column}")
-    if len(name) <= limit:
-        return name
-    return name[: limit - 9] + "-" + hashlib.sha256(f"{stem}_{column}".encode()).hexdigest()[:8]
+    return file_name(f"{stem}_{column}", limit, _PRESET_UNSAFE)
 
 
 def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Path) -> int:
