@@ -64,14 +64,12 @@ def out_dir(value: Path | None) -> Path | None:
     replaced as a whole; ``--out ""`` is the working folder)."""
     if value is None:
         return value
+    from sim.core.outdir import encloses_here
+
     if str(value).strip() in ("", "."):
         raise typer.BadParameter("must name a folder (it is replaced as a whole), not the current folder")
-    here = Path.cwd().resolve()
-    target = value.resolve()
-    if target == here or target in here.parents:
-        raise typer.BadParameter(
-            f"'{value}' is the current folder or one of its parents; the output folder is replaced whole"
-        )
+    if where := encloses_here(value):  # the rule of the output folder checks, said as the option's
+        raise typer.BadParameter(f"'{value}' is {where}; the output folder is replaced whole")
     return value
 
 

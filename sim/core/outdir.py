@@ -46,6 +46,7 @@ __all__ = [
     "check_out_dir",
     "check_replaceable",
     "default_out",
+    "encloses_here",
     "ensure_output_dir",
     "existing_ancestor",
     "resolve_out",
@@ -129,15 +130,25 @@ def _is_empty(folder: Path) -> bool:
         return next(it, None) is None
 
 
-def check_replaceable(out: str | Path, key: str = "") -> None:
-    """Refuse a folder losim must not replace or add to (:class:`ScenarioError`): a
-    non-folder, ``/``, the current folder or a parent of it, a non-empty folder without
-    :data:`MARKER`.  A missing folder is fine."""
-    shown = out
-    p = Path(os.path.realpath(out))
+def encloses_here(out: str | Path) -> str | None:
+    """What ``out`` is if it is the current folder or one of its parents (``/`` included),
+    which no command may write whatever they hold (the output folder is replaced whole);
+    None otherwise.  The rule of :func:`check_replaceable` and of ``--out``
+    (``sim.cli_options.out_dir``)."""
+    p = Path(os.path.realpath(out))  # never raises (a loop of links: refused by the folder checks)
     cwd = Path(os.path.realpath(os.getcwd()))
     if p == cwd or p in cwd.parents:
-        where = "the root folder" if p == Path(p.anchor) else "the current folder or one of its parents"
+        return "the root folder" if p == Path(p.anchor) else "the current folder or one of its parents"
+    return None
+
+
+def check_replaceable(out: str | Path, key: str = "") -> None:
+    """Refuse a folder losim must not replace or add to (:class:`ScenarioError`): a
+    non-folder, ``/``, the current folder or a parent of it (:func:`encloses_here`), a
+    non-empty folder without :data:`MARKER`.  A missing folder is fine."""
+    shown = out
+    p = Path(os.path.realpath(out))
+    if where := encloses_here(p):
         raise ScenarioError(shown, key, f"is {where}; losim replaces its output folder whole: choose another")
     if not os.path.lexists(p):
         return
