@@ -353,6 +353,7 @@ def sweep(
     from rich.console import Console
 
     from sim.core.outdir import resolve_out
+    from sim.output.progress import Progress, counted
     from sim.studies.sweep import load_sweep, run_sweep
 
     _check_executor(executor, address)
@@ -360,15 +361,8 @@ def sweep(
         cfg = load_sweep(sweep_file)
         dest = resolve_out(out, [sweep_file], lambda: cfg.name)
         console = Console()
-        cfg, rows = run_sweep(
-            sweep_file,
-            dest,
-            executor,
-            address,
-            workers,
-            progress=lambda k, n: console.print(f"point {k}/{n} done"),
-            fresh=fresh,
-        )
+        with Progress("sweep", counted("points")) as prog:  # on stderr (sim.output.progress)
+            cfg, rows = run_sweep(sweep_file, dest, executor, address, workers, progress=prog, fresh=fresh)
     except ScenarioError as exc:
         _fail(exc.one_line())
     from sim.output.sweep_report import best_heatmap, summary_table  # matplotlib: after the work

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from sim.core.atomic import atomic_dir
@@ -144,16 +143,13 @@ def compare_main(
         configs = load_configs(configs_file)
     else:
         check_denoisers(denoisers, path)
+    from sim.output.progress import Progress
+
     console = Console(width=None if sys.stdout.isatty() else 170)
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(), console=console, transient=True
-    ) as prog:
-        tasks: dict[str, int] = {}
+    with Progress("compare") as prog:  # on stderr (sim.output.progress), one task per configuration
 
         def cb(name: str, k: int, n: int) -> None:
-            if name not in tasks:
-                tasks[name] = prog.add_task(f"{name} × {n_seeds} seeds", total=n)
-            prog.update(tasks[name], completed=k)
+            prog.update(f"{name} × {n_seeds} seeds", k, n)
 
         run = {"executor": executor, "address": address, "per_task": per_task}
         if configs_file is not None:

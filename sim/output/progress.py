@@ -1,25 +1,32 @@
-"""Progress of a long simulation on stderr, with an estimate of the time left.
+"""Progress of a long command on stderr, with an estimate of the time left: one mechanism for
+``run``, ``compare`` and ``sweep``.
 
-``losim run`` passes a :class:`RunProgress` as the runner's ``progress(k, n)`` callback
-(``sim.core.runner.simulate`` calls it every few dozen ticks).  Nothing is shown for a run
-that ends within :attr:`RunProgress.quiet_s` of wall time, so short runs, the tests and
-the one-line error contract see an empty stderr.  After that:
+A :class:`Progress` has named tasks (``run``: the run; ``compare``: one per configuration;
+``sweep``: its points), each updated with ``update(task, k, n)`` (``k`` of ``n`` done);
+``progress(k, n)`` updates the task named like the progress itself, which is what the
+runner's callback takes (``sim.core.runner.simulate`` calls it every few dozen ticks).
+Nothing is shown before :attr:`Progress.quiet_s` of wall time, so short commands, the tests
+and the one-line error contract see an empty stderr.  After that:
 
-* stderr a terminal: a rich bar (simulated time, percentage, elapsed, time left), removed
-  when the run ends;
-* otherwise (a log file, CI): one plain line every :attr:`RunProgress.every_s` seconds,
-  ``losim run: 42% (252 of 600 s simulated), 31 s elapsed, about 43 s left``.
+* stderr a terminal: a rich bar per task (percentage, what is done, elapsed, time left),
+  removed when the command ends;
+* otherwise (a log file, CI): one plain line every :attr:`Progress.every_s` seconds, for
+  the task updated last, ``losim run: 42% (252 of 600 s simulated), 31 s elapsed, about 43
+  s left`` (``losim compare: lowpass 50% (4 of 8 seeds), ...``).
 
-stdout is never touched (the tables and the ``wrote ...`` lines that scripts read).
+stdout is never touched (the tables and the ``wrote ...`` lines that scripts read).  The
+time left is the task's pace so far: ``elapsed * (n - k) / k`` since the task's first update.
+:class:`RunProgress` is the progress of one simulation, counted in simulated seconds.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from typing import TextIO
 
-__all__ = ["RunProgress"]
+__all__ = ["Progress", "RunProgress", "counted"]
 
 
 def _dur(s: float) -> str:
@@ -31,66 +38,90 @@ def _dur(s: float) -> str:
     return f"{s / 3600:.1f} h"
 
 
-class RunProgress:
-    """A ``progress(k, n)`` callback that reports ticks ``k`` of ``n`` done (see the module)."""
+def counted(unit: str) -> Callable[[int, int], str]:
+    """``done(k, n)`` for counted things: ``"3 of 8 seeds"``."""
+    return lambda k, n: f"{k} of {n} {unit}"
+
+
+class Progress:
+    """Progress of the named tasks of one command (see the module docstring).
+
+    Parameters
+    ----------
+    label
+        The command (``run``, ``compare``, ``sweep``): ``losim LABEL: ...``.
+    done
+        ``done(k, n)``: what ``k`` of ``n`` is in words (default ``"k of n"``).
+    stream, quiet_s, every_s
+        Where it is shown (stderr), after how much wall time, and how often off a terminal.
+    """
 
     def __init__(
         self,
         label: str,
-        control_hz: float,
+        done: Callable[[int, int], str] | None = None,
         *,
         stream: TextIO | None = None,
         quiet_s: float = 2.0,
         every_s: float = 10.0,
     ) -> None:
         self.label = label
-        self.control_hz = float(control_hz)
+        self.done = done or (lambda k, n: f"{k} of {n}")
         self.stream = stream if stream is not None else sys.stderr
         self.quiet_s = quiet_s
         self.every_s = every_s
         self._t0 = time.monotonic()
         self._last_line = self._t0
+        self._starts: dict[str, float] = {}
         self._bar = None
-        self._task = None
+        self._tasks: dict[str, int] = {}
         try:
             self._tty = bool(self.stream.isatty())
         except (AttributeError, ValueError):
             self._tty = False
 
-    def __enter__(self) -> RunProgress:
+    def __enter__(self) -> Progress:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def left_s(self, k: int, n: int, now: float | None = None) -> float:
-        """The wall time left at the pace so far, s."""
+    def __call__(self, k: int, n: int) -> None:
+        """The progress of the task named like the command (the runner's callback)."""
+        self.update(self.label, k, n)
+
+    def left_s(self, k: int, n: int, now: float | None = None, task: str | None = None) -> float:
+        """The wall time left of ``task`` at its pace so far, s."""
         now = time.monotonic() if now is None else now
         if k <= 0:
             return float("inf")
-        return (now - self._t0) * (n - k) / k
+        return (now - self._starts.get(task if task is not None else self.label, self._t0)) * (n - k) / k
 
-    def line(self, k: int, n: int, now: float | None = None) -> str:
-        """The plain progress line."""
+    def line(self, k: int, n: int, now: float | None = None, task: str | None = None) -> str:
+        """The plain progress line of ``task`` (default: the command's own)."""
         now = time.monotonic() if now is None else now
+        task = self.label if task is None else task
         pct = 100.0 * k / n if n else 100.0
+        name = "" if task == self.label else f"{task} "
         return (
-            f"losim {self.label}: {pct:.0f}% ({k / self.control_hz:.4g} of {n / self.control_hz:.4g} s simulated), "
-            f"{_dur(now - self._t0)} elapsed, about {_dur(self.left_s(k, n, now))} left"
+            f"losim {self.label}: {name}{pct:.0f}% ({self.done(k, n)}), "
+            f"{_dur(now - self._t0)} elapsed, about {_dur(self.left_s(k, n, now, task))} left"
         )
 
-    def __call__(self, k: int, n: int) -> None:
+    def update(self, task: str, k: int, n: int) -> None:
+        """``k`` of the ``n`` steps of ``task`` are done."""
         now = time.monotonic()
-        if now - self._t0 < self.quiet_s or k >= n:
+        self._starts.setdefault(task, self._t0 if task == self.label else now)
+        if now - self._t0 < self.quiet_s or (k >= n and task not in self._tasks):
             return
         if self._tty:
-            self._update_bar(k, n)
-        elif now - self._last_line >= self.every_s:
+            self._update_bar(task, k, n)
+        elif k < n and now - self._last_line >= self.every_s:
             self._last_line = now
-            self.stream.write(self.line(k, n, now) + "\n")
+            self.stream.write(self.line(k, n, now, task) + "\n")
             self.stream.flush()
 
-    def _update_bar(self, k: int, n: int) -> None:
+    def _update_bar(self, task: str, k: int, n: int) -> None:
         if self._bar is None:
             from rich.console import Console
             from rich.progress import (
@@ -102,12 +133,11 @@ class RunProgress:
                 TimeRemainingColumn,
             )
 
-            hz = self.control_hz
             self._bar = Progress(
-                TextColumn(f"losim {self.label}"),
+                TextColumn("{task.description}"),
                 BarColumn(),
                 TaskProgressColumn(),
-                TextColumn("{task.fields[sim]}"),
+                TextColumn("{task.fields[done]}"),
                 TimeElapsedColumn(),
                 TextColumn("left"),
                 TimeRemainingColumn(),
@@ -115,12 +145,22 @@ class RunProgress:
                 transient=True,
             )
             self._bar.start()
-            self._task = self._bar.add_task("run", total=n, sim="")
-            self._sim = lambda kk: f"{kk / hz:.4g} / {n / hz:.4g} s"
-        self._bar.update(self._task, completed=k, sim=self._sim(k))
+        if task not in self._tasks:
+            desc = f"losim {self.label}" + ("" if task == self.label else f" {task}")
+            self._tasks[task] = self._bar.add_task(desc, total=n, done="")
+        self._bar.update(self._tasks[task], completed=k, total=n, done=self.done(k, n))
 
     def close(self) -> None:
-        """Remove the bar (if one was shown)."""
+        """Remove the bars (if any were shown)."""
         if self._bar is not None:
             self._bar.stop()
             self._bar = None
+
+
+class RunProgress(Progress):
+    """The progress of one simulation, ticks ``k`` of ``n`` shown as simulated seconds
+    (``losim run``; the runner's ``progress(k, n)``)."""
+
+    def __init__(self, label: str, control_hz: float, **kw) -> None:
+        hz = self.control_hz = float(control_hz)
+        super().__init__(label, lambda k, n: f"{k / hz:.4g} of {n / hz:.4g} s simulated", **kw)
