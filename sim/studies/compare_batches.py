@@ -12,6 +12,18 @@ The tasks return the base record (LOS, rates, drive: what the metrics and the PS
 read), not the whole sensor row; the one task whose batch holds
 ``output.record_seed_index`` runs with the full record and returns that seed's
 :class:`~sim.core.trace.RunTrace` for the recording.
+
+Why a task returns a :class:`BatchOut` and not the :class:`~sim.core.runner.SimResult` it
+computed: a ``SimResult`` carries its ``built`` (the whole :class:`~sim.core.resolve.Resolved`:
+the MJCF, the loops with their state-space models, the blocks), which the driver already
+holds and which every task would otherwise pickle back; its ``seeds`` and indices are the
+whole configuration's, a batch's are its own (``reasons`` keyed by the index in the batch,
+offset by :func:`merge`); its record may be the full one, a batch's is the base record; and
+a batch has a trace of the recorded seed, which a ``SimResult`` computes from its full
+record.  So ``BatchOut`` is the arrays of a ``SimResult`` without its ``built``, with the
+trace; :func:`merge` makes the configuration's ``SimResult`` from them, unsettled, so that
+its outcome (``sim.core.results.settle``) is decided in the driver from the merged arrays,
+as for a local run.
 """
 
 from __future__ import annotations
@@ -45,7 +57,8 @@ def seeds_per_task(n_seeds: int, cpus: int) -> int:
 @dataclass
 class BatchOut:
     """What a task sends back: the base record of its seeds, their gyro error, status,
-    reasons (keyed by the index in the batch) and ticks done; the recorded seed's trace."""
+    reasons (keyed by the index in the batch) and ticks done; the recorded seed's trace
+    (a :class:`~sim.core.runner.SimResult` without its ``built``: see the module docstring)."""
 
     rec: np.ndarray
     gyro_err: np.ndarray
