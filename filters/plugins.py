@@ -8,7 +8,11 @@ denoisers: what a class must have is the ``check`` it is given.
 
 How it works:
 
-* Built-ins are added with :meth:`Registry.register` when their module is imported.
+* Built-ins are added with :meth:`Registry.register` when their module is imported, or
+  by name with :meth:`Registry.register_lazy` (``name`` -> ``"module:Class"``), imported on
+  the first lookup of that name: knowing the names (``in``, :meth:`Registry.known`, the
+  message for an unknown one) imports no built-in, so a refused name costs no import of
+  the libraries the built-ins use (python-control, scipy, numba).
 * A plug-in is an entry point ``name = package.module:Class`` in the registry's group,
   declared by an installed distribution (``[project.entry-points."losim.denoisers"]`` in its
   ``pyproject.toml``; ``pip install`` writes it to the ``.dist-info/entry_points.txt`` that
@@ -104,6 +108,8 @@ class Registry(Mapping[str, type]):
         self._check = check
         self._find = find or (lambda: importlib.metadata.entry_points(group=group))
         self._builtins: dict[str, type] = {}
+        self._lazy: dict[str, str] = {}  # built-ins not imported yet: name -> "module:attr"
+        self._order: dict[str, None] = {}  # every built-in's name, in the order registered
         self._eps: dict[str, importlib.metadata.EntryPoint] | None = None  # discovered plug-ins
         self._loaded: dict[str, type] = {}
         self._broken: dict[str, PluginError] = {}
@@ -112,20 +118,42 @@ class Registry(Mapping[str, type]):
     def register(self, cls: type, name: str | None = None) -> type:
         """Add a built-in class under ``name`` (default ``cls.name``); usable as a decorator."""
         self._builtins[name or cls.name] = cls
+        self._order[name or cls.name] = None
+        self._lazy.pop(name or cls.name, None)
         return cls
+
+    def register_lazy(self, name: str, target: str) -> None:
+        """Add a built-in by name, its class ``target`` (``"package.module:Class"``)
+        imported on the first lookup of ``name``."""
+        self._lazy[name] = target
+        self._order[name] = None
+
+    def _builtin(self, name: str) -> type:
+        """The built-in ``name``, imported now if it was registered lazily."""
+        if name in self._lazy:
+            module, _, attr = self._lazy[name].partition(":")
+            cls = getattr(importlib.import_module(module), attr)
+            self._builtins[name] = cls
+            del self._lazy[name]
+        return self._builtins[name]
+
+    def _builtin_names(self) -> set[str]:
+        return set(self._order)
 
     @property
     def builtins(self) -> Mapping[str, type]:
-        """The built-in classes by name (read-only), without the plug-ins."""
-        return MappingProxyType(self._builtins)
+        """The built-in classes by name (read-only), without the plug-ins (imports those
+        registered lazily)."""
+        return MappingProxyType({name: self._builtin(name) for name in self._order})
 
     # -- plug-ins ----------------------------------------------------------------------
     def plugins(self) -> dict[str, importlib.metadata.EntryPoint]:
         """The plug-ins' entry points by name, discovered on first use (nothing imported)."""
         if self._eps is None:
             eps: dict[str, importlib.metadata.EntryPoint] = {}
+            builtins = self._builtin_names()
             for ep in self._find():
-                if ep.name in self._builtins:
+                if ep.name in builtins:
                     self._broken[ep.name] = PluginError(
                         f"plug-in {self.kind} '{ep.name}' ({entry_point_text(ep)}): its name clashes with the "
                         f"built-in {self.kind} '{ep.name}'; rename the entry point"
@@ -147,7 +175,7 @@ class Registry(Mapping[str, type]):
 
     def origin(self, name: str) -> str:
         """``"built-in"`` or the plug-in's entry point, for messages and reports."""
-        if name in self._builtins and name not in self.plugins():
+        if name in self._builtin_names() and name not in self.plugins():
             return "built-in"
         return entry_point_text(self.plugins()[name])
 
@@ -185,14 +213,14 @@ class Registry(Mapping[str, type]):
     # -- lookup ------------------------------------------------------------------------
     def known(self) -> list[str]:
         """Every name, built-in or plug-in (broken ones too: looking one up says what is wrong)."""
-        return sorted(set(self._builtins) | set(self.plugins()))
+        return sorted(self._builtin_names() | set(self.plugins()))
 
     def unknown_message(self, name: str) -> str:
         """``"unknown <kind> 'name'; known: a, b, c"``."""
         return f"unknown {self.kind} {excerpt(name)}; known: {', '.join(self.known())}"
 
     def __contains__(self, name: object) -> bool:
-        return isinstance(name, str) and (name in self._builtins or name in self.plugins())
+        return isinstance(name, str) and (name in self._builtin_names() or name in self.plugins())
 
     def __getitem__(self, name: str) -> type:
         """The class registered as ``name``.
@@ -206,8 +234,8 @@ class Registry(Mapping[str, type]):
         """
         if name in self.plugins() or name in self._broken:
             return self._load(name)
-        if name in self._builtins:
-            return self._builtins[name]
+        if name in self._builtin_names():
+            return self._builtin(name)
         raise UnknownNameError(self.unknown_message(name))
 
     def __iter__(self) -> Iterator[str]:
@@ -218,4 +246,4 @@ class Registry(Mapping[str, type]):
 
     def __repr__(self) -> str:
         plugins = sorted(self.plugins()) if self._eps is not None else "not yet discovered"
-        return f"Registry({self.group!r}, built-ins {sorted(self._builtins)}, plug-ins {plugins})"
+        return f"Registry({self.group!r}, built-ins {sorted(self._builtin_names())}, plug-ins {plugins})"

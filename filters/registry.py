@@ -11,21 +11,16 @@ one message naming the entry point (:class:`filters.plugins.PluginError`), which
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from filters.base import Denoiser
 from filters.config import DenoiserConfig, DenoiserSpecError
-from filters.conformance import instance_problems, protocol_problems
-from filters.kalman_ar2 import KalmanAR2Denoiser
-from filters.kalman_colored import KalmanColoredDenoiser
-from filters.notch import NotchDenoiser
 from filters.plugins import PluginError, Registry
-from filters.simple import LowpassDenoiser, NoneDenoiser
-from filters.wavelet import WaveletDenoiser
-from filters.wavelet_causal import CausalWaveletDenoiser
 from models.base.schema import error_message
+
+if TYPE_CHECKING:
+    from filters.base import Denoiser
 
 __all__ = [
     "DenoiserConfig",
@@ -47,6 +42,8 @@ def plugin_problems(name: str, cls: type) -> list[str]:
     """What keeps the plug-in class ``cls``, registered as ``name``, from being a denoiser:
     the :class:`filters.base.Denoiser` protocol (:func:`filters.conformance.protocol_problems`),
     and ``cls.name`` equal to the entry-point name."""
+    from filters.conformance import protocol_problems
+
     out = protocol_problems(cls)
     if not out and cls.name != name:
         out.append(f"its name attribute is '{cls.name}', not the entry-point name '{name}'")
@@ -61,16 +58,20 @@ def register(cls: type) -> type:
     return REGISTRY.register(cls)
 
 
-for _cls in (
-    NoneDenoiser,
-    LowpassDenoiser,
-    KalmanAR2Denoiser,
-    KalmanColoredDenoiser,
-    NotchDenoiser,
-    WaveletDenoiser,
-    CausalWaveletDenoiser,
-):
-    register(_cls)
+#: The built-in denoisers, imported on the first lookup of their name (the registry knows
+#: their names without them: a name it refuses costs no import of python-control, scipy or
+#: numba; ``tests/unit/filters/test_registry.py`` checks each class's ``name``).
+BUILTINS = {
+    "none": "filters.simple:NoneDenoiser",
+    "lowpass": "filters.simple:LowpassDenoiser",
+    "kalman-ar2": "filters.kalman_ar2:KalmanAR2Denoiser",
+    "kalman-colored": "filters.kalman_colored:KalmanColoredDenoiser",
+    "notch": "filters.notch:NotchDenoiser",
+    "wavelet": "filters.wavelet:WaveletDenoiser",
+    "wavelet-causal": "filters.wavelet_causal:CausalWaveletDenoiser",
+}
+for _name, _target in BUILTINS.items():
+    REGISTRY.register_lazy(_name, _target)
 
 
 def known() -> list[str]:
@@ -137,6 +138,8 @@ def make_denoiser(
         den = cls(params, sample_hz, n_axes)
     except ValueError as exc:
         raise DenoiserSpecError("denoiser.params", str(exc)) from None
+    from filters.conformance import instance_problems
+
     if problems := instance_problems(den):
         raise DenoiserSpecError(
             "denoiser.name", f"denoiser '{cfg.name}' ({REGISTRY.origin(cfg.name)}): " + "; ".join(problems)

@@ -95,9 +95,7 @@ def rate_psd_at(component: RatePSD | AccelPSD, f: ArrayLike) -> np.ndarray:
     return out
 
 
-def _segment_power(
-    fi: np.ndarray, si: np.ndarray, lo: np.ndarray, hi: np.ndarray, beta: float
-) -> np.ndarray:
+def _segment_power(fi: np.ndarray, si: np.ndarray, lo: np.ndarray, hi: np.ndarray, beta: float) -> np.ndarray:
     """Exact ``integral_lo^hi S(f) f**beta df`` of a log-log table, vectorised over bins."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)

@@ -9,14 +9,14 @@ broken plug-in is reported in one line naming its entry point.
 
 from __future__ import annotations
 
-from controllers.blocks.base import OPTIONAL_BLOCK_MEMBERS
-from controllers.blocks.prefilter import Prefilter
 from filters.plugins import Registry
 
 __all__ = ["BLOCKS"]
 
 
 def _problems(name: str, cls: type) -> list[str]:
+    from controllers.blocks.base import OPTIONAL_BLOCK_MEMBERS
+
     missing = [m for m in OPTIONAL_BLOCK_MEMBERS if not hasattr(cls, m)]
     out = [f"missing {', '.join(missing)}"] if missing else []
     if not missing and cls.name != name:
@@ -26,4 +26,5 @@ def _problems(name: str, cls: type) -> list[str]:
 
 #: Optional blocks by name: the built-ins below, plus the plug-ins of ``losim.blocks``.
 BLOCKS = Registry("losim.blocks", "block", check=_problems)
-BLOCKS.register(Prefilter)
+#: The built-ins, imported on the first lookup of their name (as the denoisers').
+BLOCKS.register_lazy("prefilter", "controllers.blocks.prefilter:Prefilter")

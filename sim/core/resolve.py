@@ -163,6 +163,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     gyro = resolve_gyro(scn.gyro, file)
     check_latency(scn, gyro.latency_s, file)
     motors, peaks = _motor_params(scn, file)
+    _check_names(scn, file)
     # the checks above need none of these (seconds of imports: MuJoCo, numba, python-control, scipy)
     import mujoco
 
@@ -335,6 +336,20 @@ def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
         except ValueError as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
     return tuple(out)
+
+
+def _check_names(scn: Scenario, file: Path | None) -> None:
+    """Refuse an unknown ``denoiser.name`` or ``blocks.<name>`` before anything is imported
+    for them: the registries know their names without importing the classes
+    (:meth:`filters.plugins.Registry.register_lazy`)."""
+    from controllers.blocks.registry import BLOCKS
+    from filters.registry import REGISTRY
+
+    if scn.denoiser.name not in REGISTRY:
+        raise ScenarioError(file, "denoiser.name", REGISTRY.unknown_message(scn.denoiser.name))
+    for name in scn.blocks or {}:
+        if name not in BLOCKS:
+            raise ScenarioError(file, f"blocks.{name}", BLOCKS.unknown_message(name))
 
 
 @contextmanager

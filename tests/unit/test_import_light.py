@@ -40,6 +40,7 @@ def heavy():
 import sim.cli, sim.api, sim.core.scenario, sim.core.resolve  # the dispatch and the library's entry
 import sim.output.run_report, sim.output.compare_report, sim.output.analyze_report  # the commands' modules
 import sim.tools.fitgyro, sim.tools.bench, sim.studies.sweep
+import filters.registry, controllers.blocks.registry  # the registries know their built-ins' names only
 out = {"import": heavy(), "cases": []}
 for argv in json.load(sys.stdin):
     r, w = os.pipe()
@@ -118,6 +119,8 @@ def _cases(f: dict[str, Path]) -> list[list[str]]:
         ["run", m, "--set", "duration_s=1e7"],
         ["run", m, "--seeds", "10000", "--set", "duration_s=3000"],
         ["run", m, "--set", "output.record_seed_index=3"],
+        ["validate", m, "--set", "denoiser.name=bogus"],
+        ["run", m, "--set", "blocks.bogus={}"],
         ["run", m, "--out", str(f["afile"])],
         ["analyze", m, "--out", str(f["afile"])],
         ["compare", m, "--denoisers", ",,,"],
@@ -172,17 +175,17 @@ def test_a_refusal_of_the_input_imports_no_heavy_library(probe: dict) -> None:
 
 
 def test_the_probe_sees_a_heavy_import() -> None:
-    """The probe's own check can fail: a command that gets past the light checks imports the
-    heavy libraries, and the probe reports them (an unknown denoiser name is known as such
-    from the registry, which imports every built-in denoiser and python-control with them)."""
+    """The probe's own check can fail: a refusal that needs the linear model (a loop
+    frequency no PI can place: the gain design) imports python-control, and the probe
+    reports it."""
     proc = subprocess.run(
         [sys.executable, "-c", _PROBE, json.dumps(HEAVY)],
-        input=json.dumps([["compare", str(MINIMAL), "--denoisers", "bogus"]]),
+        input=json.dumps([["validate", str(MINIMAL), "--set", "controller.closed_loop.natural_hz=95"]]),
         capture_output=True,
         text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
         timeout=300,
     )
     case = json.loads(proc.stdout)["cases"][0]
-    assert case["code"] == 2, case
+    assert case["code"] == 2 and "controller.closed_loop" in case["stderr"], case
     assert {"control", "scipy"} <= set(case["heavy"])

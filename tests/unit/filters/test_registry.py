@@ -182,6 +182,34 @@ def test_a_plugin_is_found_lazily_and_listed() -> None:
     assert reg.get("nope") is None
 
 
+def test_builtins_are_known_by_name_and_imported_on_lookup() -> None:
+    """A built-in registered lazily is listed, checked with ``in`` and named in the unknown
+    message without being imported; its first lookup imports it; ``builtins`` keeps the
+    order of registration."""
+    reg = Registry(GROUP, "denoiser", check=plugin_problems, find=lambda: [])
+    reg.register(LowpassDenoiser)
+    reg.register_lazy("mine", f"{HERE}:Mine")
+    assert reg._lazy == {"mine": f"{HERE}:Mine"}
+    assert "mine" in reg and reg.known() == ["lowpass", "mine"] and reg.origin("mine") == "built-in"
+    with pytest.raises(UnknownNameError, match=r"known: lowpass, mine$"):
+        reg["nope"]
+    assert reg._lazy  # still not imported
+    assert reg["mine"] is Mine and not reg._lazy
+    assert list(reg.builtins) == ["lowpass", "mine"]
+    clash = Registry(GROUP, "denoiser", find=lambda: [_ep("mine", f"{HERE}:Mine")])
+    clash.register_lazy("mine", f"{HERE}:Mine")
+    with pytest.raises(PluginError, match="clashes with the built-in"):
+        clash["mine"]
+
+
+def test_the_builtin_table_names_each_class_by_its_name() -> None:
+    from filters.registry import BUILTINS
+
+    assert list(REGISTRY.builtins) == list(BUILTINS)
+    for name, cls in REGISTRY.builtins.items():
+        assert cls.name == name, (name, cls)
+
+
 @pytest.mark.parametrize(
     "ep, match",
     [
