@@ -12,10 +12,10 @@ exception no check anticipated is exit code 3, with the trace in a file
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, NoReturn
 
-import numpy as np
 import typer
 
 from models.base.errors import ScenarioError
@@ -54,14 +54,20 @@ def _fail(msg: str, code: int = 2) -> NoReturn:
 
 def _input_errors() -> tuple[type[Exception], ...]:
     """The exceptions that mean "the user's input is wrong" (exit code 2)."""
-    from filters.registry import DenoiserSpecError
+    from filters.config import DenoiserSpecError
 
     return (ScenarioError, DenoiserSpecError)
 
 
-def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> list[str]:
+def _denoiser_specs(
+    text: str, command: str, option: str = "--denoisers", then: Callable[[], None] | None = None
+) -> list[str]:
     """The comma-separated denoiser specs of ``option`` of ``command`` (``filters.spec``); a
-    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``."""
+    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``.
+
+    ``then`` runs once the list's syntax has passed, before the denoisers' classes are
+    imported to complete their parameters (seconds: python-control, scipy, numba): the
+    light checks of the command's other inputs (:func:`_check_scenario`)."""
     from filters.spec import SpecError, split_denoiser_specs
     from models.base.names import forbidden_char
     from sim.studies.sweep_identity import denoiser_key
@@ -82,6 +88,8 @@ def _denoiser_specs(text: str, command: str, option: str = "--denoisers") -> lis
             check_count(len(specs), command, option, "denoisers")
         except ScenarioError as exc:
             _fail(exc.one_line())
+    if then is not None:
+        then()
     seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
     for spec in specs:
         if bad := forbidden_char(spec):
@@ -117,6 +125,25 @@ def _check_executor(executor: str, address: str | None) -> None:
         _fail(f"--address: a Ray cluster address needs --executor ray (the executor is {executor})")
 
 
+def _check_scenario(scenario: Path, sets: list[str]) -> None:
+    """Refuse ``scenario`` with ``sets`` for what its schema refuses (YAML, schema, ``--set``:
+    ``sim.core.scenario.load_scenario``) before a command imports the modules of its work.
+
+    The command line is light until a command needs more: this module and the dispatch
+    import typer, the strict YAML reader and the schema (pydantic), and a command imports the
+    simulator, the linear model and the plots (MuJoCo, numba, python-control, scipy,
+    matplotlib, rerun: seconds) only once its input has passed these checks, so a refusal
+    of the input takes well under a second (``tests/unit/test_import_light.py``).  The
+    commands whose own code loads the scenario first (``run``, ``validate``) need not call it.
+    """
+    from sim.core.scenario import load_scenario
+
+    try:
+        load_scenario(scenario, sets)
+    except ScenarioError as exc:
+        _fail(exc.one_line())
+
+
 def _one_line(exc: Exception, scenario: Path) -> str:
     """``FILE: KEY: MESSAGE`` of an input error (a DenoiserSpecError knows only its key)."""
     if isinstance(exc, ScenarioError):
@@ -128,14 +155,17 @@ def _one_line(exc: Exception, scenario: Path) -> str:
 def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> None:
     """Validate SCENARIO (schema, presets, gains design) without running it."""
     from sim import api
-    from sim.output.run_report import check_run_command
+    from sim.output.run_report import check_run_command, check_run_command_early
     from sim.output.run_tables import figure
 
     try:
+        check_run_command_early(scenario, _sets(set_, strict), 1)  # what `losim run` will refuse, before the design
         built = api.resolve(scenario, _sets(set_, strict))
-        check_run_command(built, 1)  # what `losim run` will refuse
+        check_run_command(built, 1)
     except _input_errors() as exc:
         _fail(_one_line(exc, scenario))
+    import numpy as np
+
     typer.echo(f"{scenario}: ok ({built.scenario.name}, {built.n_ticks} ticks)")
     for axis, r in built.reports.items():
         poles = ", ".join(
@@ -230,9 +260,19 @@ def bench(
     denoiser_costs: Annotated[bool, typer.Option(help="Also time each denoiser per sample in the loop.")] = True,
 ) -> None:
     """Time the closed loop against a bare mj_step loop of the same model and steps."""
+
+    def check_scenarios() -> None:
+        _check_scenario(scenario, [])
+        if batch_runs > 0 or denoiser_costs:
+            _check_scenario(batch_scenario, [])
+
+    if batch_runs > 0:
+        specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers", then=check_scenarios)
+    else:
+        specs = []
+        check_scenarios()
     from sim.tools import bench as tb
 
-    specs = _denoiser_specs(batch_denoisers, "bench", "--batch-denoisers") if batch_runs > 0 else []
     try:
         # every loop resolved (every option checked) before the first timing
         builds = tb.prepare_bench(
@@ -301,43 +341,24 @@ def compare(
             "compare: --denoisers: not with --configs (each configuration names its own denoiser: "
             "denoiser.name=... in its list)"
         )
-    from sim.studies.compare_configs import load_configs
-
+    sets = _sets(set_, strict)
     try:
         if configs is None:
-            specs = _denoiser_specs(denoisers or "none,lowpass", "compare")
+            specs = _denoiser_specs(
+                denoisers or "none,lowpass", "compare", then=lambda: _check_scenario(scenario, sets)
+            )
         else:
+            from sim.studies.compare_configs import load_configs
+
             specs = []
             load_configs(configs)  # the file alone, before the simulation's libraries are loaded
-        sets = _sets(set_, strict)
+            _check_scenario(scenario, sets)
         from sim.output.compare_report import compare_main
 
         code = compare_main(scenario, specs, seeds, sets, out, configs, executor, address, seeds_per_task)
     except ScenarioError as exc:
         _fail(exc.one_line())
     raise typer.Exit(code)
-
-
-def _sweep_progress(console):
-    """The sweep's progress lines: every point run; the checks of the points and their
-    resolution (gain designs) once they take more than 2 s, every 2 s and at their end."""
-    import time
-
-    t0: dict[str, float] = {}
-    last: dict[str, float] = {}
-    words = {"checked": "points checked", "resolved": "loops resolved (gain designs, base motions)"}
-
-    def show(stage: str, k: int, n: int) -> None:
-        if stage == "done":
-            console.print(f"point {k}/{n} done")
-            return
-        now = time.monotonic()
-        start = t0.setdefault(stage, now)
-        if now - start > 2.0 and (now - last.get(stage, start) > 2.0 or k == n):
-            last[stage] = now
-            console.print(f"{k}/{n} {words[stage]}")
-
-    return show
 
 
 @app.command()
@@ -355,6 +376,7 @@ def sweep(
     from rich.console import Console
 
     from sim.core.outdir import resolve_out
+    from sim.output.progress import Progress, counted
     from sim.studies.sweep import load_sweep, run_sweep
 
     _check_executor(executor, address)
@@ -362,18 +384,20 @@ def sweep(
         cfg = load_sweep(sweep_file)
         dest = resolve_out(out, [sweep_file], lambda: cfg.name, command="sweep", writer_name=cfg.name, keep=True)
         console = Console()
-        cfg, rows = run_sweep(
-            sweep_file,
-            dest,
-            executor,
-            address,
-            workers,
-            progress=_sweep_progress(console),
-            fresh=fresh,
-        )
+        tasks = {
+            "checked": "points checked",
+            "resolved": "loops resolved (gain designs, base motions)",
+            "done": "sweep",
+        }
+        with Progress("sweep", counted("points")) as prog:  # on stderr (sim.output.progress)
+
+            def progress(stage: str, k: int, n: int) -> None:
+                prog.update(tasks[stage], k, n)
+
+            cfg, rows = run_sweep(sweep_file, dest, executor, address, workers, progress=progress, fresh=fresh)
     except ScenarioError as exc:
         _fail(exc.one_line())
-    from sim.output.sweep_report import best_heatmap, summary_table  # matplotlib: only once there are results
+    from sim.output.sweep_report import best_heatmap, summary_table  # matplotlib: after the work
 
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
@@ -427,10 +451,11 @@ def denoise(
     out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
+    specs = _denoiser_specs(denoisers, "denoise")
     from sim.tools.denoise import denoise_main
 
     try:
-        code = denoise_main(files or [], column, sample_hz, units, _denoiser_specs(denoisers, "denoise"), out)
+        code = denoise_main(files or [], column, sample_hz, units, specs, out)
     except _input_errors() as exc:
         _fail(_one_line(exc, files[0] if files else Path("denoise")))
     raise typer.Exit(code)
@@ -446,6 +471,7 @@ def analyze(
     strict: StrictOpt = False,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
+    _check_scenario(scenario, _sets(set_, strict))
     from sim.output.analyze_report import analyze_main
 
     try:

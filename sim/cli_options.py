@@ -5,7 +5,6 @@ raises ``typer.BadParameter``, which ``sim.cli_contract`` prints as one line,
 from __future__ import annotations
 
 import math
-import os
 import re
 import socket
 from pathlib import Path
@@ -76,17 +75,15 @@ def out_dir(value: Path | None) -> Path | None:
     replaced as a whole; ``--out ""`` is the working folder)."""
     if value is None:
         return value
+    from sim.core.outdir import encloses_here
+
     if str(value).strip() in ("", "."):
         raise typer.BadParameter("must name a folder (it is replaced as a whole), not the current folder")
     bad = forbidden_char(str(value))
     if bad:
         raise typer.BadParameter(f"'{value}' holds {bad}; a folder name may not")
-    here = Path(os.path.realpath(os.getcwd()))
-    target = Path(os.path.realpath(value))  # never raises (a loop of links: refused by the folder check)
-    if target == here or target in here.parents:
-        raise typer.BadParameter(
-            f"'{value}' is the current folder or one of its parents; the output folder is replaced whole"
-        )
+    if where := encloses_here(value):  # the rule of the output folder checks, said as the option's
+        raise typer.BadParameter(f"'{value}' is {where}; the output folder is replaced whole")
     return value
 
 

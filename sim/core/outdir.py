@@ -45,7 +45,6 @@ exit code 2 at the command line).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -54,6 +53,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from models.base.errors import ScenarioError
+from models.base.filename import file_name
 from sim.core.outpath import PROBE_TAG, path_problem, probe_writable
 
 __all__ = [
@@ -66,6 +66,7 @@ __all__ = [
     "check_replaceable",
     "default_out",
     "enclosing_output",
+    "encloses_here",
     "ensure_output_dir",
     "existing_ancestor",
     "marker_text",
@@ -103,12 +104,9 @@ TMP_TAG = ".losim-tmp."
 
 def safe_component(name: str, limit: int = NAME_LIMIT) -> str:
     """``name`` as one safe file name (see the module docstring); never empty, never
-    ``.``/``..``, never hidden, at most ``limit`` characters, different names never equal."""
-    s = _UNSAFE.sub("_", str(name)).lstrip(".-")
-    if s == str(name) and 0 < len(s) <= limit:
-        return s
-    digest = hashlib.sha256(str(name).encode("utf-8", "surrogatepass")).hexdigest()[:8]
-    return (s[: limit - 9] or "unnamed") + "-" + digest
+    ``.``/``..``, never hidden, at most ``limit`` characters, different names never equal
+    (:func:`models.base.filename.file_name`)."""
+    return file_name(str(name), limit, _UNSAFE)
 
 
 def default_out(name: str, suffix: str = "") -> Path:
@@ -247,16 +245,27 @@ def _refusal(shown: str | Path, key: str, command: str, name: str | None, w: Wri
     )
 
 
-def check_replaceable(out: str | Path, command: str, key: str = "", name: str | None = None) -> None:
-    """Refuse a folder ``command`` must not replace or add to (:class:`ScenarioError`): a
-    non-folder or a mount point, ``/``, the current folder or a parent of it, a non-empty
-    folder without :data:`MARKER`, a folder another command (or another sweep than ``name``)
-    wrote.  A missing folder, an empty one, or one holding nothing but the marker is fine."""
-    shown = out
-    p = Path(os.path.realpath(out))
+def encloses_here(out: str | Path) -> str | None:
+    """What ``out`` is if it is the current folder or one of its parents (``/`` included),
+    which no command may write whatever they hold (the output folder is replaced whole);
+    None otherwise.  The rule of :func:`check_replaceable` and of ``--out``
+    (``sim.cli_options.out_dir``)."""
+    p = Path(os.path.realpath(out))  # never raises (a loop of links: refused by the folder checks)
     cwd = Path(os.path.realpath(os.getcwd()))
     if p == cwd or p in cwd.parents:
-        where = "the root folder" if p == Path(p.anchor) else "the current folder or one of its parents"
+        return "the root folder" if p == Path(p.anchor) else "the current folder or one of its parents"
+    return None
+
+
+def check_replaceable(out: str | Path, command: str, key: str = "", name: str | None = None) -> None:
+    """Refuse a folder ``command`` must not replace or add to (:class:`ScenarioError`): a
+    non-folder or a mount point, ``/``, the current folder or a parent of it
+    (:func:`encloses_here`), a non-empty folder without :data:`MARKER`, a folder another
+    command (or another sweep than ``name``) wrote.  A missing folder, an empty one, or one
+    holding nothing but the marker is fine."""
+    shown = out
+    p = Path(os.path.realpath(out))
+    if where := encloses_here(p):
         raise ScenarioError(shown, key, f"is {where}; losim replaces its output folder whole: choose another")
     if not os.path.lexists(p):
         return

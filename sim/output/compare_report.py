@@ -5,16 +5,18 @@ from __future__ import annotations
 import csv
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from sim.core.atomic import atomic_dir
-from sim.core.results import write_json
 from sim.core.trace import AXES
 from sim.output.run_tables import figure
-from sim.studies.compare import CompareResult, check_denoisers, load_configs, run_compare, run_configs
+
+if TYPE_CHECKING:  # imported where used: the run's modules (MuJoCo, numba, python-control) cost
+    # seconds, and a comparison refused for its scenario or its output folder needs none of them
+    from sim.studies.compare import CompareResult
 
 __all__ = ["compare_tables", "compare_main", "write_outputs"]
 
@@ -106,6 +108,8 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+    from sim.core.results import write_json
+
     write_json(out / "summary.json", cr.summary)
     plot_psd(cr, out / "los_psd.png")
     plot_boxes(cr, out / "jitter_box.png")
@@ -134,6 +138,7 @@ def compare_main(
     from sim.core.limits import check_disk
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
+    from sim.studies.compare_configs import load_configs
 
     configs = load_configs(configs_file) if configs_file is not None else {}  # the file alone first
     scn = load_scenario(path, sets)
@@ -142,21 +147,21 @@ def compare_main(
         inputs += [("the --configs file", configs_file), *config_inputs(path, sets, configs)]
         n_configs = len(configs)
     else:
+        from sim.studies.compare import check_denoisers
+
         check_denoisers(denoisers, path)
         n_configs = len(denoisers)
     # before any run: the folder, the files it must not hold, the disk space
     out = resolve_out(out, inputs, lambda: scn.name, "-compare", command="compare")
     check_disk(scn, Path(out), path, n_configs, "compare")
+    from sim.output.progress import Progress
+    from sim.studies.compare import run_compare, run_configs
+
     console = Console(width=None if sys.stdout.isatty() else 170)
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(), console=console, transient=True
-    ) as prog:
-        tasks: dict[str, int] = {}
+    with Progress("compare") as prog:  # on stderr (sim.output.progress), one task per configuration
 
         def cb(name: str, k: int, n: int) -> None:
-            if name not in tasks:
-                tasks[name] = prog.add_task(f"{name} × {n_seeds} seeds", total=n)
-            prog.update(tasks[name], completed=k)
+            prog.update(f"{name} × {n_seeds} seeds", k, n)
 
         run = {"executor": executor, "address": address, "per_task": per_task}
         if configs_file is not None:

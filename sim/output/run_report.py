@@ -35,6 +35,14 @@ def check_run_command(resolved, n_seeds: int = 1) -> None:
     check_batch(resolved, n_seeds, RUN_FULL_RECORD)
 
 
+def check_run_command_early(path: Path, sets: list[str], n_seeds: int = 1) -> None:
+    """:func:`check_run_command` before the scenario is resolved (the same refusal, without
+    the design and its imports: :func:`sim.core.limits.check_batch_early`)."""
+    from sim.core.limits import check_batch_early
+
+    check_batch_early(api.load(path, sets), Path(path), n_seeds, RUN_FULL_RECORD)
+
+
 def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 1) -> int:
     """Run ``path`` and write its outputs atomically; return the exit code (0 ok, 1 diverged or
     ``unstable_linear``)."""
@@ -45,6 +53,7 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     scn = load_scenario(path, sets)
     # before the design and the run: the folder and the files it must not hold
     out = resolve_out(out, scenario_inputs(path, sets, scn), lambda: scn.name, command="run")
+    check_run_command_early(path, sets, n_seeds)
     resolved = api.resolve(path, sets)
     check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it

@@ -25,22 +25,25 @@ the round trip are :mod:`sim.tools.gyro_fit`.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from models.base.filename import file_name
 from models.base.yamlio import dump_yaml
-from models.characterisation import allan_deviation, allan_fit
-from models.characterisation.allan_fit import AllanFit
 from models.gyro import GyroConfig
 from models.noise import ar_stationary_cov
-from sim.tools.gyro_fit import PRESET_TERMS, GyroFit, RoundTrip, fit_record, log_bins, round_trip
 from sim.tools.gyro_record import REST_COLUMN, REST_TRIM_S, read_record
 from sim.tools.gyro_record_checks import fit_failures
+
+if TYPE_CHECKING:  # the fit (allantools, scipy) is imported by the functions that use it: a
+    # record refused by read_record (the file, the column, the values) costs no second of imports
+    from models.characterisation.allan_fit import AllanFit
+    from sim.tools.gyro_fit import GyroFit, RoundTrip
 
 __all__ = [
     "preset_dicts",
@@ -51,6 +54,7 @@ __all__ = [
 _DPH = 3600.0  # deg/s -> deg/h
 _RRW = 3600.0 * 60.0  # deg/s/sqrt(s) -> deg/h/sqrt(h)
 _RAMP = 3600.0**2  # deg/s^2 -> deg/h^2
+_PRESET_UNSAFE = re.compile(r"[^A-Za-z0-9_\-]+")  # what a preset name may not hold
 
 
 # --------------------------------------------------------------------------- presets
@@ -184,6 +188,9 @@ def _plots(fit: GyroFit, out: Path, name: str) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from models.characterisation import allan_deviation, allan_fit
+    from sim.tools.gyro_fit import PRESET_TERMS, log_bins
 
     a = fit.allan
     c = a.curve
@@ -351,15 +358,13 @@ def write_outputs(fit: GyroFit, out: Path, name: str, rt: RoundTrip | None = Non
 
 
 def preset_name(file: Path, column: str, limit: int = 80) -> str:
-    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``; a longer
-    one than ``limit`` is cut, with 8 hex digits of its hash (file names are at most 255 bytes)."""
+    """``<file stem without .csv/.gz>_<column>``, reduced to ``[A-Za-z0-9_-]``; a changed or
+    longer one than ``limit`` ends with 8 hex digits of its hash
+    (:func:`models.base.filename.file_name`)."""
     stem = Path(file).name
     for ext in (".gz", ".csv"):
         stem = stem.removesuffix(ext)
-    name = re.sub(r"[^A-Za-z0-9_\-]+", "_", f"{stem}_{column}")
-    if len(name) <= limit:
-        return name
-    return name[: limit - 9] + "-" + hashlib.sha256(f"{stem}_{column}".encode()).hexdigest()[:8]
+    return file_name(f"{stem}_{column}", limit, _PRESET_UNSAFE)
 
 
 def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Path) -> int:
@@ -400,6 +405,8 @@ def fit_gyro_main(file: Path, column: str, sample_hz: float, units: str, out: Pa
         OUTPUT_BYTES["fit-gyro"], out, out, "--out", "the output", "free some space or choose another --out"
     )
     rec = read_record(Path(file), column, sample_hz, units)
+    from sim.tools.gyro_fit import fit_record, round_trip
+
     with fit_failures(Path(file), column, float(sample_hz)):
         fit = fit_record(rec, float(sample_hz))
         ieee, _ = preset_dicts(fit)
