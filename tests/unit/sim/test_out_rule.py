@@ -32,7 +32,7 @@ def test_the_current_folder_and_its_parents_are_refused_by_both(here: Path, out:
     with pytest.raises(typer.BadParameter):
         out_dir(Path(out))
     with pytest.raises(ScenarioError, match="losim replaces its output folder whole"):
-        check_replaceable(out, "--out")
+        check_replaceable(out, "run", "--out")
 
 
 @pytest.mark.parametrize("out", ["out", "out/x", "../c", "/tmp/losim-not-a-parent"])

@@ -187,15 +187,15 @@ def test_sweep_grid_values_reach_the_scenario_as_written(tmp_path: Path) -> None
         ("ref: []\nref: [duration_s=3]\n", "ref", "duplicate key (lines 1 and 2"),
         ("ref: &a [duration_s=3]\nfast: *a\nslow: !!python/object:x {}\n", "slow", "YAML tag not allowed"),
         ("ref: []\n<<: {a: []}\n", "<<", "merge keys"),
-        ("ref: []\nfast: [duration_s=0x10]\n", None, None),  # read: the value is the string '0x10'
+        ("ref: []\nfast: [control_hz=0x10]\n", None, None),  # read: the value is the string '0x10'
     ],
 )
 def test_a_configs_file_is_read_strictly(tmp_path: Path, text: str, key: str | None, message: str | None) -> None:
     f = tmp_path / "cfg.yaml"
     f.write_text(text)
     if key is None:
-        assert load_configs(f)["fast"] == ["duration_s=0x10"]
-        with pytest.raises(ScenarioError, match=r"duration_s: Input should be a valid number \(got '0x10'\)"):
+        assert load_configs(f)["fast"] == ["control_hz=0x10"]
+        with pytest.raises(ScenarioError, match=r"control_hz: Input should be a valid number \(got '0x10'\)"):
             load_scenario(MINIMAL, load_configs(f)["fast"])
         return
     with pytest.raises(ScenarioError) as exc:
