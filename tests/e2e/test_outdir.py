@@ -328,7 +328,7 @@ def _limited(cwd: Path, fsize: int, *args: str):
         capture_output=True,
         text=True,
         preexec_fn=limit,
-        timeout=600,
+        timeout=300,
     )
 
 
@@ -336,19 +336,17 @@ def _limited(cwd: Path, fsize: int, *args: str):
 def test_a_write_that_does_not_fit_is_one_line_and_keeps_the_old_folder(cwd: Path, command: str) -> None:
     """run: rerun's file writer fails (its RuntimeError, and its log, once on stderr);
     fit-gyro: a PNG fails: exit 2, one line naming the folder, the old folder as it was."""
-    old = {n: (cwd / "out" / "other" / n).read_bytes() for n in os.listdir(cwd / "out" / "other")}
-    if command == "run":  # the recording (about 1 MB) does not fit in 256 KiB
-        args = ("run", "s.yaml", "--set", "duration_s=2.5", "--out", "out/other")
+    if command == "run":  # the recording (about 0.8 MB) does not fit in 256 KiB
+        args = ("run", "s.yaml", "--set", "duration_s=1.6", "--out", "out/other")
         fsize = 256 * 2**10
-    else:
+    else:  # an older fit-gyro folder; the new plots (50 KB) do not fit in 16 KiB
         shutil.rmtree(cwd / "out" / "other")
-        r = _losim(
-            "fit-gyro", str(_gyro_csv(cwd / "g.csv")), "--column", "gx_dps", "--sample-hz", "100", "--out", "out/other"
-        )
-        assert r.exit_code == 0, r.output
-        old = {n: (cwd / "out" / "other" / n).read_bytes() for n in os.listdir(cwd / "out" / "other")}
+        with atomic_dir(cwd / "out" / "other", "fit-gyro") as d:
+            (d / "g_gx_dps.yaml").write_text("old preset\n")
+        _gyro_csv(cwd / "g.csv")
         args = ("fit-gyro", "g.csv", "--column", "gx_dps", "--sample-hz", "100", "--out", "out/other")
-        fsize = 16 * 2**10  # its plots are 50 KB
+        fsize = 16 * 2**10
+    old = {n: (cwd / "out" / "other" / n).read_bytes() for n in os.listdir(cwd / "out" / "other")}
     r = _limited(cwd, fsize, *args)
     assert r.returncode == 2, r.stderr
     assert r.stderr.count("\n") == 1 and "file-size limit" in r.stderr and "out/other" in r.stderr, r.stderr
