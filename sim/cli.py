@@ -139,11 +139,13 @@ def validate(scenario: Path, set_: SetOpt = None, strict: StrictOpt = False) -> 
         )
         for note in r.notes:
             typer.echo(f"    note: {note}")
-    from sim.core.loop_checks import loop_warnings
+    from sim.core.loop_checks import loop_warnings, unstable_reason
 
     for ws in loop_warnings(built.loops, built.reports).values():
         for w in ws:
             typer.echo(f"  WARNING: {w}")
+    if unstable_reason(built.loops, built.reports):  # only with controller.allow_unstable: else refused
+        typer.echo("  WARNING: run as controller.allow_unstable asks: its status will be unstable_linear (exit 1)")
 
 
 @app.command()
