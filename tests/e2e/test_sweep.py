@@ -160,7 +160,7 @@ NZ = "controller.closed_loop.natural_hz"
         ({NZ: [15]}, ["none", "lowpass", "none"], {}, "denoisers.2: 'none' is given twice"),
         ({NZ: [15]}, ["lowpass", "lowpass:cutoff_hz=150"], {}, "denoisers.1: 'lowpass:cutoff_hz=150' gives the same"),
         ({NZ: [15]}, ["nope"], {}, "denoisers.0: 'nope': denoiser.name: unknown denoiser 'nope'"),
-        ({NZ: [15]}, ["lowpass:cutoff_hz=900"], {}, "denoisers.0: 'lowpass:cutoff_hz=900': denoiser.params:"),
+        ({NZ: [15]}, ["lowpass:cutoff_hz=900"], {}, "'lowpass:cutoff_hz=900': denoiser.params.cutoff_hz: 900 Hz"),
         ({"gyro.noise": [{"model": "ieee"}], "gyro.noise.bias_instability_dps": [0.1]}, None, {}, "overlaps"),
         ({NZ: [15]}, None, {"set": [*SETS, "gyro.nokey=1"]}, "set.4: gyro.nokey=1: unknown key"),
         ({NZ: [15]}, None, {"name": "../x"}, "name: must be 1-100 letters"),
