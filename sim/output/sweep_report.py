@@ -64,7 +64,7 @@ def summary_table(cfg: SweepConfig, results: list[dict], metric: str = "jitter_r
         for axis in AXES:
             v = _value(r, axis, metric)
             vals.setdefault((tuple(r["cell"]), axis), {})[r["denoiser"]] = v
-            mark = "*" if r.get("status") == "diverged" else ""
+            mark = {"diverged": "*", "unstable_linear": "!"}.get(r.get("status"), "")
             cells.setdefault((tuple(r["cell"]), axis), {})[r["denoiser"]] = f"{v:.4g}{mark}"
     keys = list(cfg.grid)
     for (cell, axis), txt in sorted(cells.items()):
@@ -73,6 +73,8 @@ def summary_table(cfg: SweepConfig, results: list[dict], metric: str = "jitter_r
     notes = [f"{len(results)} of {n} points stored"]
     if any(r.get("status") == "diverged" for r in results):
         notes.append("* some seeds diverged (mean over the others)")
+    if any(r.get("status") == "unstable_linear" for r in results):
+        notes.append("! an unstable linear loop (controller.allow_unstable): not a working loop's figures")
     t.caption = "; ".join(notes)
     return t
 
