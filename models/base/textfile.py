@@ -69,9 +69,13 @@ def read_text(path: str | Path, key: str, max_bytes: int, what: str, why: str = 
     path = Path(path)
     try:
         if not path.is_file():
-            raise ScenarioError(
-                path, key, f"no such {what} file" if not path.is_dir() else f"is a folder, not a {what} file"
-            )
+            if path.is_dir():
+                why_not = f"is a folder, not a {what} file"
+            elif path.exists():
+                why_not = f"is not a regular file (a device, a pipe or a socket), not a {what} file"
+            else:
+                why_not = f"no such {what} file"
+            raise ScenarioError(path, key, why_not)
         size = path.stat().st_size
     except (OSError, ValueError) as exc:
         why_not = getattr(exc, "strerror", None) or exc

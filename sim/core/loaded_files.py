@@ -63,6 +63,13 @@ _ELEMENT = re.compile(r"<\s*([A-Za-z_][\w.-]*)")
 _FILE_ATTR = re.compile(r"<\s*([A-Za-z_][\w.-]*)[^<>]*?\b(file|meshdir|texturedir|assetdir)\s*=", re.DOTALL)
 
 
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):  # a name the system refuses (too long, a NUL byte)
+        return False
+
+
 def _scenario_dir(file: Path | None) -> Path:
     return file.parent if file is not None else Path.cwd()
 
@@ -92,7 +99,7 @@ def read_model_file(scn: Scenario, file: Path | None) -> str:
     """The MJCF text of ``gimbal.model_file`` (relative to the scenario's folder), read and
     checked (module docstring; the compile is :func:`compile_model`)."""
     mpath = (_scenario_dir(file) / str(scn.gimbal.model_file)).resolve()
-    if not is_file(mpath) and not mpath.is_dir():
+    if not is_file(mpath) and not _exists(mpath):
         raise ScenarioError(file, _KEY, f"no such MJCF file: {mpath}")
     why = "the generated gimbal is some 6 KB; MuJoCo's compile time grows with the model"
     xml = read_text(mpath, _KEY, MAX_MODEL_BYTES, "MJCF model", why)
