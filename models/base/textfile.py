@@ -74,7 +74,7 @@ def read_text(path: str | Path, key: str, max_bytes: int, what: str, why: str = 
             elif path.exists():
                 why_not = f"is not a regular file (a device, a pipe or a socket), not a {what} file"
             else:
-                why_not = f"no such {what} file"
+                why_not = "no such file"
             raise ScenarioError(path, key, why_not)
         size = path.stat().st_size
     except (OSError, ValueError) as exc:

@@ -56,7 +56,7 @@ def test_the_cap_is_checked_before_reading_and_after_gunzip(tmp_path) -> None:
 
 
 def test_a_missing_path_and_a_folder(tmp_path) -> None:
-    _refused(tmp_path / "nope.csv", "no such profile CSV file")
+    _refused(tmp_path / "nope.csv", "no such file")
     _refused(tmp_path, "is a folder, not a profile CSV file")
 
 
