@@ -3,7 +3,7 @@
 Every text input but YAML (which :mod:`models.base.yamlio` reads, its encoding detected by
 the YAML parser) goes through :func:`read_text`: the base-rate profile CSV
 (:mod:`models.disturbance_profile`), a gimbal's ``model_file`` (MJCF,
-:mod:`sim.core.resolve`) and the gyro records of ``fit-gyro`` and ``denoise``
+:mod:`sim.core.loaded_files`) and the gyro records of ``fit-gyro`` and ``denoise``
 (:mod:`sim.tools.gyro_record`).  One behaviour for all of them:
 
 * a missing path, a folder or anything but a regular file is refused, as is a file larger
@@ -26,7 +26,7 @@ from pathlib import Path
 
 from models.base.errors import ScenarioError
 
-__all__ = ["read_text", "size_text"]
+__all__ = ["read_text", "check_regular", "size_text"]
 
 _BOMS = (
     (codecs.BOM_UTF32_LE, "UTF-32"),
@@ -67,22 +67,8 @@ def read_text(path: str | Path, key: str, max_bytes: int, what: str, why: str = 
         unreadable, corrupt gzip data, not UTF-8 text.
     """
     path = Path(path)
-    try:
-        if not path.is_file():
-            if path.is_dir():
-                why_not = f"is a folder, not a {what} file"
-            elif path.exists():
-                why_not = f"is not a regular file (a device, a pipe or a socket), not a {what} file"
-            else:
-                why_not = "no such file"
-            raise ScenarioError(path, key, why_not)
-        size = path.stat().st_size
-    except (OSError, ValueError) as exc:
-        why_not = getattr(exc, "strerror", None) or exc
-        raise ScenarioError(path, key, f"cannot read the {what} file: {why_not}") from None
-    cap = f"at most {size_text(max_bytes)} of {what} text is read" + (f" ({why})" if why else "")
-    if size > max_bytes:
-        raise ScenarioError(path, key, f"{size_text(size)}; {cap}")
+    check_regular(path, key, max_bytes, what, why)
+    cap = _cap_text(max_bytes, what, why)
     try:
         with path.open("rb") as fh:
             raw = fh.read(max_bytes + 1)
@@ -97,6 +83,39 @@ def read_text(path: str | Path, key: str, max_bytes: int, what: str, why: str = 
     if len(raw) > max_bytes:
         raise ScenarioError(path, key, f"more than {size_text(max_bytes)} once decompressed; {cap}")
     return _decode(raw, path, key, what)
+
+
+def _cap_text(max_bytes: int, what: str, why: str) -> str:
+    return f"at most {size_text(max_bytes)} of {what} text is read" + (f" ({why})" if why else "")
+
+
+def check_regular(path: str | Path, key: str, max_bytes: int, what: str, why: str = "") -> int:
+    """The size of ``path``, from ``stat`` without opening it (a pipe would block, a device
+    could answer forever); what :func:`read_text` refuses before reading is refused here.
+
+    Raises
+    ------
+    ScenarioError
+        Against ``path`` and ``key``: missing, a folder, not a regular file (a device, a
+        pipe, a socket), unreadable, or larger than ``max_bytes``.
+    """
+    path = Path(path)
+    try:
+        if not path.is_file():
+            if path.is_dir():
+                why_not = f"is a folder, not a {what} file"
+            elif path.exists():
+                why_not = f"is not a regular file (a device, a pipe or a socket), not a {what} file"
+            else:
+                why_not = "no such file"
+            raise ScenarioError(path, key, why_not)
+        size = path.stat().st_size
+    except (OSError, ValueError) as exc:
+        why_not = getattr(exc, "strerror", None) or exc
+        raise ScenarioError(path, key, f"cannot read the {what} file: {why_not}") from None
+    if size > max_bytes:
+        raise ScenarioError(path, key, f"{size_text(size)}; {_cap_text(max_bytes, what, why)}")
+    return size
 
 
 def _decode(raw: bytes, path: Path, key: str, what: str) -> str:

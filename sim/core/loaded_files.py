@@ -17,10 +17,16 @@ refusal only after the simulation started.
   its error as the message, an arena of at most :data:`MAX_MODEL_ARENA_BYTES` per run, and
   holding the joints, actuators and sensors of the generated model by name (the runner
   looks them up), the sensors at their places.
+
+:func:`check_loaded_file` is the part of those checks a sweep runs on every loaded file
+before hashing it for a point's identity (:mod:`sim.studies.sweep_identity`): a regular
+file within its cap (:data:`FILE_CAPS`), found from ``stat`` alone (a pipe would block
+the read, a device could answer forever).
 """
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 from pathlib import Path
@@ -29,8 +35,9 @@ from typing import TYPE_CHECKING
 import mujoco
 
 from models.base.errors import ScenarioError
-from models.base.textfile import read_text, size_text
+from models.base.textfile import check_regular, read_text, size_text
 from models.base.yamlio import is_file
+from models.disturbance_profile import MAX_PROFILE_BYTES
 from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT
 
 if TYPE_CHECKING:
@@ -41,6 +48,8 @@ __all__ = [
     "MAX_MODEL_BODIES",
     "MAX_MODEL_ELEMENTS",
     "MAX_MODEL_ARENA_BYTES",
+    "FILE_CAPS",
+    "check_loaded_file",
     "check_profile_csv",
     "read_model_file",
     "compile_model",
@@ -58,17 +67,44 @@ MAX_MODEL_ELEMENTS = 5000
 #: for every run of a batch (the generated gimbal's default is some 13 MiB).
 MAX_MODEL_ARENA_BYTES = 256 * 2**20
 _KEY = "gimbal.model_file"
+_MODEL_WHY = "the generated gimbal is some 6 KB; MuJoCo's compile time grows with the model"
+#: Each loaded file's key (:data:`sim.core.inputs.FILE_KEYS`): its cap in bytes, what it
+#: is, and why the cap is what it is (for the message).
+FILE_CAPS = {
+    _KEY: (MAX_MODEL_BYTES, "MJCF model", _MODEL_WHY),
+    "disturbance.base_rate.profile_csv.file": (MAX_PROFILE_BYTES, "profile CSV", ""),
+}
 _TORQUES = [("torque_azimuth", 1), ("torque_elevation", 1)]
 _COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
 _ELEMENT = re.compile(r"<\s*([A-Za-z_][\w.-]*)")
 _FILE_ATTR = re.compile(r"<\s*([A-Za-z_][\w.-]*)[^<>]*?\b(file|meshdir|texturedir|assetdir)\s*=", re.DOTALL)
 
 
+def check_loaded_file(key: str, path: Path) -> None:
+    """Refuse the file ``path`` named by the scenario key ``key`` (:data:`FILE_CAPS`) unless
+    it is a regular file within its cap, from ``stat`` alone, with the messages of the read.
+
+    Raises
+    ------
+    ScenarioError
+        Against ``path`` and ``key``: missing, a folder, a device, pipe or socket,
+        unreadable, or larger than its cap.
+    """
+    cap, what, why = FILE_CAPS[key]
+    check_regular(path, key, cap, what, why)
+
+
 def _exists(path: Path) -> bool:
+    """Whether something is at ``path`` (false for a name the system refuses: too long, a
+    NUL byte, a loop of links; true for what exists but cannot be looked at, which the read
+    then names)."""
     try:
-        return path.exists()
-    except (OSError, ValueError):  # a name the system refuses (too long, a NUL byte)
+        os.stat(path)
+    except (FileNotFoundError, NotADirectoryError, ValueError):
         return False
+    except OSError as exc:
+        return exc.errno not in (errno.ELOOP, errno.ENAMETOOLONG)
+    return True
 
 
 def _scenario_dir(file: Path | None) -> Path:
@@ -100,10 +136,9 @@ def read_model_file(scn: Scenario, file: Path | None) -> str:
     """The MJCF text of ``gimbal.model_file`` (relative to the scenario's folder), read and
     checked (module docstring; the compile is :func:`compile_model`)."""
     mpath = Path(os.path.realpath(_scenario_dir(file) / str(scn.gimbal.model_file)))  # (a loop of links: no such file)
-    if not is_file(mpath) and not _exists(mpath):
+    if not is_file(mpath) and not _exists(mpath):  # (what exists is named by the read: a folder, a pipe)
         raise ScenarioError(file, _KEY, f"no such MJCF file: {mpath}")
-    why = "the generated gimbal is some 6 KB; MuJoCo's compile time grows with the model"
-    xml = read_text(mpath, _KEY, MAX_MODEL_BYTES, "MJCF model", why)
+    xml = read_text(mpath, _KEY, MAX_MODEL_BYTES, "MJCF model", _MODEL_WHY)
     text = _COMMENT.sub("", xml)
     tags = _ELEMENT.findall(text)
     n_body = sum(t == "body" for t in tags)

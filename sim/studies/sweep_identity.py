@@ -28,7 +28,9 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata
 import json
+import os
 import platform
+import stat
 import subprocess
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -113,12 +115,31 @@ def code_fingerprint() -> dict:
     }
 
 
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file's content, or ``"missing"``."""
+def file_digest(path: Path, max_bytes: int | None = None) -> str:
+    """SHA-256 of a regular file's content, read in blocks; ``"missing"`` for no file (or one
+    that cannot be read), ``"not a regular file"`` for a folder, device, pipe or socket (never
+    opened to block on or read forever), ``"larger than N bytes"`` beyond ``max_bytes``
+    (only what a file growing while read shows: :func:`point_identity` refuses those first)."""
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return "not a regular file"
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except (OSError, ValueError):
         return "missing"
+    h = hashlib.sha256()
+    n = 0
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):  # (swapped since the stat)
+                return "not a regular file"
+            while block := fh.read(2**20):
+                n += len(block)
+                if max_bytes is not None and n > max_bytes:
+                    return f"larger than {max_bytes} bytes"
+                h.update(block)
+        except OSError:
+            return "missing"
+    return h.hexdigest()
 
 
 def _named_files(scn: Scenario, file: Path) -> dict[str, Path]:
@@ -205,7 +226,8 @@ def point_identity(
     Raises
     ------
     ScenarioError
-        An unknown or invalid gyro or motor preset.
+        An unknown or invalid gyro or motor preset; a loaded file that is missing, not a
+        regular file or beyond its cap (:func:`sim.core.loaded_files.check_loaded_file`).
     """
     from controllers.blocks.registry import BLOCKS
     from filters.registry import REGISTRY
@@ -233,14 +255,17 @@ def point_identity(
         doc["blocks"][name], origin = complete_params(BLOCKS, name, p or {})
         if origin:
             plugins[f"blocks.{name}"] = origin
+    from sim.core.loaded_files import FILE_CAPS, check_loaded_file
+
     files = {}
     for key, path in _named_files(scn, file).items():
-        if digests is None:
-            files[key] = file_digest(path)
-        else:
-            if path not in digests:
-                digests[path] = file_digest(path)
-            files[key] = digests[path]
+        if digests is not None and (key, path) in digests:
+            files[key] = digests[key, path]
+            continue
+        check_loaded_file(key, path)  # a pipe would block the hash, a device never end it
+        files[key] = file_digest(path, FILE_CAPS[key][0])
+        if digests is not None:
+            digests[key, path] = files[key]
     return {
         "format": FORMAT,
         "scenario": doc,

@@ -43,7 +43,7 @@ def _cli(args: list[str]):
 @pytest.mark.parametrize(
     ("grid", "denoisers", "extra", "where"),
     [
-        ({NZ: [15]}, None, {"seeds": 10**30}, "seeds: must be 1 to 10000 (got 1000000000000000000000000000000)"),
+        ({NZ: [15]}, None, {"seeds": 10**30}, "seeds: 1e+30 is outside the sane range: an integer is at most 1e+12"),
         ({NZ: [15]}, None, {"seeds": 10_001}, "seeds: must be 1 to 10000 (got 10001)"),
         ({NZ: [15]}, None, {"seeds": 1e9}, "seeds: Input should be a valid integer"),
         ({NZ: []}, None, {}, f"grid.{NZ}: needs at least one value"),
@@ -177,3 +177,35 @@ def test_a_ray_address_where_nothing_answers_is_refused_before_the_plan(tmp_path
     assert r.exit_code == 2, r.output
     assert r.stderr.strip().startswith(f"losim: {sw}: --address: no Ray cluster answers at 127.0.0.1:1"), r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("kind", ["fifo", "folder", "device", "missing"])
+def test_a_loaded_file_that_is_not_a_regular_file_is_refused_before_it_is_hashed(tmp_path: Path, kind: str) -> None:
+    """A sweep's ``set`` naming a pipe as ``gimbal.model_file``: the point's identity hashes
+    every loaded file, and a pipe blocked that read forever (``losim validate`` with the same
+    ``--set`` refused it, exit 2).  Now the sweep refuses it as the read does, one line, exit
+    2, nothing written; the wall time is bounded to catch the hang, not measured."""
+    import os
+    import subprocess
+    import sys
+
+    target = {"fifo": tmp_path / "pipe", "folder": tmp_path, "device": Path(os.devnull), "missing": tmp_path / "no"}[
+        kind
+    ]
+    if kind == "fifo":
+        os.mkfifo(target)
+    sw = _sweep(tmp_path, {"seed": [1]}, set=[*SETS, f"gimbal.model_file={target}"])
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "sweep", str(sw), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+        check=False,
+    )
+    assert r.returncode == 2, r.stderr
+    line = r.stderr.strip()
+    want = "no such file" if kind == "missing" else ("is a folder" if kind == "folder" else "is not a regular file")
+    assert len(line.splitlines()) == 1 and "gimbal.model_file: " in line and want in line, line
+    assert not out.exists()
