@@ -52,6 +52,12 @@ def _fail(msg: str, code: int = 2) -> NoReturn:
     raise typer.Exit(code)
 
 
+def _usage_fail(command: str, option: str, msg: str) -> NoReturn:
+    """End ``command`` for a bad command line: ``losim: COMMAND: OPTION: MESSAGE``, exit code
+    2 (docs/errors.md; ``option`` is the option or the argument's name, ``PATH``)."""
+    _fail(f"{command}: {option}: {msg}")
+
+
 def _input_errors() -> tuple[type[Exception], ...]:
     """The exceptions that mean "the user's input is wrong" (exit code 2)."""
     from filters.config import DenoiserSpecError
@@ -73,7 +79,7 @@ def _denoiser_specs(
     from sim.studies.sweep_identity import denoiser_key
 
     def fail(msg: str) -> NoReturn:
-        _fail(ScenarioError(command, option, msg).one_line())
+        _usage_fail(command, option, msg)
 
     try:
         specs = split_denoiser_specs(text)
@@ -117,12 +123,12 @@ AddressOpt = Annotated[
 ]
 
 
-def _check_executor(executor: str, address: str | None) -> None:
-    """``--executor`` is local or ray; ``--address`` only goes with ray."""
+def _check_executor(command: str, executor: str, address: str | None) -> None:
+    """``--executor`` of ``command`` is local or ray; ``--address`` only goes with ray."""
     if executor not in ("local", "ray"):
-        _fail(f"--executor: '{executor}' is not one of local, ray")
+        _usage_fail(command, "--executor", f"'{executor}' is not one of local, ray")
     if address is not None and executor != "ray":
-        _fail(f"--address: a Ray cluster address needs --executor ray (the executor is {executor})")
+        _usage_fail(command, "--address", f"a Ray cluster address needs --executor ray (the executor is {executor})")
 
 
 def _check_scenario(scenario: Path, sets: list[str]) -> None:
@@ -225,20 +231,22 @@ def view(
     except ScenarioError as exc:
         _fail(exc.one_line())
     if not web and (why := viewer.display_problem()) is not None:
-        _fail(f"view: {why}; --web serves the web viewer on 127.0.0.1 instead")
+        _usage_fail("view", "--web", f"not given, and {why}; --web serves the web viewer on 127.0.0.1 instead")
     if web:
         if web_port == grpc_port:
-            _fail(f"view: --web-port and --grpc-port: both are {web_port}; the web viewer needs two different ports")
+            _usage_fail(
+                "view", "--web-port and --grpc-port", f"both are {web_port}; the web viewer needs two different ports"
+            )
         for opt, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
             busy = opts.port_busy(port)
             if busy:
-                _fail(f"view: {opt}: 127.0.0.1:{port} is not free ({busy}); choose another port")
+                _usage_fail("view", opt, f"127.0.0.1:{port} is not free ({busy}); choose another port")
     try:
         code = viewer.view(path, web=web, web_port=web_port, grpc_port=grpc_port)
     except ScenarioError as exc:  # not a readable recording: refused before any viewer starts
         _fail(exc.one_line())
     except viewer.ViewerError as exc:  # the viewer stopped with an error (its log is not shown)
-        _fail(f"view: {exc}")
+        _usage_fail("view", "PATH", str(exc))
     raise typer.Exit(code)
 
 
@@ -335,13 +343,14 @@ def compare(
     ] = None,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
-    _check_executor(executor, address)
+    _check_executor("compare", executor, address)
     if seeds_per_task is not None and executor != "ray":
-        _fail("--seeds-per-task: batches of seeds are tasks of --executor ray")
+        _usage_fail("compare", "--seeds-per-task", "batches of seeds are tasks of --executor ray")
     if configs is not None and denoisers is not None:
-        _fail(
-            "compare: --denoisers: not with --configs (each configuration names its own denoiser: "
-            "denoiser.name=... in its list)"
+        _usage_fail(
+            "compare",
+            "--denoisers",
+            "not with --configs (each configuration names its own denoiser: denoiser.name=... in its list)",
         )
     sets = _sets(set_, strict)
     try:
@@ -381,7 +390,7 @@ def sweep(
     from sim.output.progress import Progress, counted
     from sim.studies.sweep import load_sweep, run_sweep
 
-    _check_executor(executor, address)
+    _check_executor("sweep", executor, address)
     try:
         cfg = load_sweep(sweep_file)
         dest = resolve_out(out, [sweep_file], lambda: cfg.name, command="sweep", writer_name=cfg.name, keep=True)

@@ -70,7 +70,7 @@ _DISPLAY_VARS = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
 
 class ViewerError(Exception):
     """The viewer cannot run here (no display) or stopped with an error; the message is one
-    line for the command line (``losim: view: MESSAGE``, exit code 2)."""
+    line for the command line (``losim: view: PATH: MESSAGE``, exit code 2)."""
 
 
 def path_arg(path: Path) -> str:

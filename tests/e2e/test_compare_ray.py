@@ -112,9 +112,9 @@ def _invoke(args: list[str]):
 @pytest.mark.parametrize(
     ("args", "where"),
     [
-        (["--executor", "foo"], "losim: --executor: 'foo' is not one of local, ray"),
-        (["--address", "127.0.0.1:6379"], "losim: --address: a Ray cluster address needs --executor ray"),
-        (["--seeds-per-task", "2"], "losim: --seeds-per-task: batches of seeds are tasks of --executor ray"),
+        (["--executor", "foo"], "losim: compare: --executor: 'foo' is not one of local, ray"),
+        (["--address", "127.0.0.1:6379"], "losim: compare: --address: a Ray cluster address needs --executor ray"),
+        (["--seeds-per-task", "2"], "losim: compare: --seeds-per-task: batches of seeds are tasks of --executor ray"),
         (["--executor", "ray", "--address", "no-port"], "--address: 'no-port' is not auto, HOST:PORT"),
     ],
 )
@@ -208,5 +208,5 @@ def test_a_sweep_refuses_an_address_without_ray(tmp_path: Path) -> None:
     """``losim sweep --address`` with the local executor was ignored; now one line, exit 2."""
     sw = str(ROOT / "tests" / "data" / "sweeps" / "small.yaml")
     p = _invoke(["sweep", sw, "--address", "127.0.0.1:6379", "--out", str(tmp_path / "o")])
-    assert "losim: --address: a Ray cluster address needs --executor ray" in _one_line(p)
+    assert "losim: sweep: --address: a Ray cluster address needs --executor ray" in _one_line(p)
     assert not (tmp_path / "o").exists()

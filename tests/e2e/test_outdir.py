@@ -143,10 +143,12 @@ def test_view_passes_its_file_safely_and_fails_in_one_line(cwd: Path, monkeypatc
     monkeypatch.delenv("RUST_LOG", raising=False)  # its log is captured, not shown
     for var in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"):
         monkeypatch.delenv(var, raising=False)
-    _one_line_2(_losim("view", "--", "--version"), "view: no display", "--web serves the web viewer")
+    _one_line_2(
+        _losim("view", "--", "--version"), "view: --web: not given, and no display", "--web serves the web viewer"
+    )
     assert not args.exists()
     monkeypatch.setenv("DISPLAY", ":99")
-    _one_line_2(_losim("view", "--", "--version"), "view: the rerun viewer stopped with exit code 1: no X server")
+    _one_line_2(_losim("view", "--", "--version"), "view: PATH: the rerun viewer stopped with exit code 1: no X server")
     first = args.read_text().split()[0]
     assert first.startswith("/") and first.endswith(".rrd")  # a path, not the option --version
 
