@@ -26,8 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sim.core.loop_checks import overall_status
 from sim.core.scenario import Scenario
+from sim.core.status import DIVERGED, OK, overall_status, run_statuses
 from sim.core.trace import AXES, RunTrace
 
 if TYPE_CHECKING:
@@ -326,7 +326,8 @@ class RunMetrics:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        """The status is ``ok`` (``unstable_linear`` finished, but is not ``ok``)."""
+        return self.status == OK
 
     @property
     def axes(self) -> dict[str, AxisMetrics]:
@@ -352,7 +353,7 @@ class RunMetrics:
     def as_dict(self) -> dict:
         """As one element of ``metrics.json``'s ``runs``."""
         d: dict = {"seed": self.seed, "status": self.status}
-        if self.status == "diverged":
+        if self.status == DIVERGED:
             d["time_s"] = self.time_s
         if not self.ok:
             d["reason"] = self.reason
@@ -433,11 +434,8 @@ class Run:
     @property
     def status(self) -> tuple[str, ...]:
         # settled when the Run was made (sim.core.results.settle); a finished run whose linear
-        # loop is unstable (controller.allow_unstable) is "unstable_linear"
-        from sim.core.loop_checks import UNSTABLE_STATUS, unstable_reason
-
-        unstable = unstable_reason(self.result.built.loops, self.result.built.reports)
-        return tuple(("diverged" if s >= 0 else UNSTABLE_STATUS if unstable else "ok") for s in self.result.status)
+        # loop is unstable (controller.allow_unstable) is "unstable_linear" (sim.core.status)
+        return run_statuses(self.result)
 
     @property
     def diverged_at_s(self) -> tuple[float | None, ...]:
@@ -446,8 +444,10 @@ class Run:
 
     @property
     def ok(self) -> bool:
-        """Every run finished."""
-        return all(s == "ok" for s in self.status)
+        """Every run is ``ok``: none diverged, and the linear loop is stable (a run that
+        finished with an unstable linear loop, ``unstable_linear``, is not ``ok``; the
+        command's exit code is then 1, as for a divergence)."""
+        return all(s == OK for s in self.status)
 
     @cached_property
     def los_error_urad(self) -> np.ndarray:

@@ -413,8 +413,10 @@ def sweep(
     console.print(summary_table(cfg, rows))
     best_heatmap(cfg, rows, dest / "best_denoiser.png")
     console.print(f"wrote {dest}/best_denoiser.png")
-    diverged = [r for r in rows if r["status"] == "diverged"]
-    unstable = [r for r in rows if r["status"] not in ("ok", "diverged")]
+    from sim.core.status import DIVERGED, UNSTABLE_STATUS
+
+    diverged = [r for r in rows if r["status"] == DIVERGED]
+    unstable = [r for r in rows if r["status"] == UNSTABLE_STATUS]
     if diverged:
         console.print(f"[red]{len(diverged)} of {len(rows)} points diverged[/red] (status diverged in the store)")
     if unstable:

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from sim.core.status import FINISHED, UNSTABLE_STATUS, overall_status  # re-exported: sim.core.status decides
+
 __all__ = [
     "UNSTABLE_STATUS",
     "FINISHED",
@@ -50,10 +52,6 @@ GM_MIN_DB = 6.0
 #: viscous and back-EMF terms together.
 FRICTION_RATIO = 3.0
 _TOL = 1e-9
-#: The status of a run that finished with an unstable linear loop (``controller.allow_unstable``).
-UNSTABLE_STATUS = "unstable_linear"
-#: The statuses of a run that finished (its metrics are computed); ``diverged`` is the other.
-FINISHED = ("ok", UNSTABLE_STATUS)
 
 
 def _unstable_poles(loop: Any, rep: Any) -> tuple[list[complex], list[complex]]:
@@ -68,14 +66,6 @@ def _unstable_poles(loop: Any, rep: Any) -> tuple[list[complex], list[complex]]:
     neutral = cable or float(rep.ki) == 0.0
     on = [q for q in rep.poles_z if abs(abs(q) - 1.0) <= _TOL and not (neutral and abs(q - 1.0) <= 1e-6)]
     return outside, on
-
-
-def overall_status(statuses: list[str]) -> str:
-    """The status of a batch (``metrics.json``'s top ``status``, a sweep point's): ``diverged``
-    if a run diverged, else :data:`UNSTABLE_STATUS` if a run has it, else ``ok``."""
-    if "diverged" in statuses:
-        return "diverged"
-    return UNSTABLE_STATUS if UNSTABLE_STATUS in statuses else "ok"
 
 
 def unstable_poles(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, complex]:

@@ -11,9 +11,10 @@ import numpy as np
 # Metrics whose predictions controllers.predict supplies (drift_rms_urad_per_s is the RMS over
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
-from sim.core.loop_checks import UNSTABLE_STATUS, linear_model_stable, low_confidence_reasons, unstable_reason
+from sim.core.loop_checks import linear_model_stable, low_confidence_reasons, unstable_reason
 from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
+from sim.core.status import run_status
 from sim.core.trace import AXES
 
 __all__ = ["run_metrics", "settle", "write_json", "predictions", "predictions_with_confidence", "predictions_or_reason"]
@@ -206,23 +207,13 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
     """metrics.json content for every run of ``res`` (status, per-axis metrics; with
     ``predict=False`` without the linear model's predictions, which a sweep does not use);
     the runs' outcome is :func:`settle`'s."""
-    scn = res.built.scenario
     met = settle(res)
     ok_len = met is not None
     pred, conf, unavailable = predictions_or_reason(res) if predict else ({axis: {} for axis in AXES}, {}, "")
     out = []
     unstable = unstable_reason(res.built.loops, res.built.reports)  # allowed: controller.allow_unstable
     for i, seed in enumerate(res.seeds):
-        if res.status[i] >= 0:
-            status = {
-                "status": "diverged",
-                "time_s": float(res.status[i] / scn.control_hz),
-                "reason": res.reasons.get(i, "diverged"),
-            }
-        elif unstable:
-            status = {"status": UNSTABLE_STATUS, "reason": unstable}
-        else:
-            status = {"status": "ok"}
+        status = run_status(res, i, unstable)
         axes = {}
         for a, axis in enumerate(AXES):
             d = {k: float(v[i, a]) for k, v in met.items()} if ok_len and res.status[i] < 0 else {}

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from sim.core.atomic import atomic_dir
+from sim.core.status import OK
 from sim.core.trace import AXES
 from sim.output.run_tables import figure
 
@@ -174,13 +175,13 @@ def compare_main(
         console.print(t)
     for line in compare_footnotes(cr):
         console.print(line)
-    diverged = [
+    not_ok = [  # diverged, or finished with an unstable linear loop (sim.core.status)
         (d, m["seed"], m["status"], m.get("reason", ""))
         for d, r in cr.runs.items()
         for m in r.metrics
-        if m["status"] != "ok"
+        if m["status"] != OK
     ]
-    for d, s, status, why in diverged:
+    for d, s, status, why in not_ok:
         console.print(f"[red]{d} seed {s} {status}[/red]: {why}")
     console.print(f"wrote {out}/compare.csv, summary.json, los_psd.png, jitter_box.png, recording.rrd")
-    return 1 if diverged else 0
+    return 1 if not_ok else 0

@@ -12,6 +12,7 @@ from rich.console import Console
 from sim import api
 from sim.core.limits import check_batch, check_disk
 from sim.core.loop_checks import loop_warnings
+from sim.core.status import DIVERGED
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
 from sim.output.run_tables import footnotes, loop_line, metrics_table, run_table
@@ -68,7 +69,7 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     for line in footnotes(runs, warnings):
         console.print(line)
     for r in run.metrics:
-        if r.status == "diverged":
+        if r.status == DIVERGED:
             console.print(f"[red]seed {r.seed} diverged[/red] at t = {r.time_s:.4f} s: {r.reason}")
         elif not r.ok:
             console.print(f"[bold red]seed {r.seed}: status {r.status}[/]: {r.reason}")

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from rich.table import Table
 
-from sim.core.loop_checks import FINISHED, UNSTABLE_STATUS
+from sim.core.status import FINISHED, OK, UNSTABLE_STATUS
 from sim.core.trace import AXES
 from sim.studies.stats import mean_ci
 
@@ -74,7 +74,7 @@ def loop_line(r) -> str:
 
 
 def _status_cell(r: dict) -> str:
-    if r["status"] == "ok":
+    if r["status"] == OK:
         return "ok"
     if r["status"] == UNSTABLE_STATUS:
         return "[bold red]UNSTABLE (linear)[/]"

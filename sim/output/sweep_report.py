@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from sim.core.atomic import atomic_write_bytes  # noqa: E402
+from sim.core.status import DIVERGED, UNSTABLE_STATUS  # noqa: E402
 from sim.core.trace import AXES  # noqa: E402
 from sim.studies.sweep import SweepConfig  # noqa: E402
 
@@ -64,16 +65,16 @@ def summary_table(cfg: SweepConfig, results: list[dict], metric: str = "jitter_r
         for axis in AXES:
             v = _value(r, axis, metric)
             vals.setdefault((tuple(r["cell"]), axis), {})[r["denoiser"]] = v
-            mark = {"diverged": "*", "unstable_linear": "!"}.get(r.get("status"), "")
+            mark = {DIVERGED: "*", UNSTABLE_STATUS: "!"}.get(r.get("status"), "")
             cells.setdefault((tuple(r["cell"]), axis), {})[r["denoiser"]] = f"{v:.4g}{mark}"
     keys = list(cfg.grid)
     for (cell, axis), txt in sorted(cells.items()):
         names = [_short(cfg.grid[k][i]) for k, i in zip(keys, cell, strict=True)]
         t.add_row(*names, axis, *[txt.get(d, "-") for d in cfg.denoisers], _best(vals[(cell, axis)]) or "-")
     notes = [f"{len(results)} of {n} points stored"]
-    if any(r.get("status") == "diverged" for r in results):
+    if any(r.get("status") == DIVERGED for r in results):
         notes.append("* some seeds diverged (mean over the others)")
-    if any(r.get("status") == "unstable_linear" for r in results):
+    if any(r.get("status") == UNSTABLE_STATUS for r in results):
         notes.append("! an unstable linear loop (controller.allow_unstable): not a working loop's figures")
     t.caption = "; ".join(notes)
     return t

@@ -52,9 +52,9 @@ import numpy as np
 from models.base.errors import ScenarioError
 from sim.core.lifecycle import fault_point
 from sim.core.limits import OUTPUT_BYTES, SWEEP_POINT_BYTES, check_free_space, check_run
-from sim.core.loop_checks import FINISHED, overall_status
 from sim.core.outdir import check_out_dir, enclosing_output, ensure_output_dir, existing_ancestor
 from sim.core.outpath import path_problem, probe_writable
+from sim.core.status import DIVERGED, FINISHED, overall_status
 from sim.core.trace import AXES
 from sim.studies.executors import LocalPool, RayTasks, check_address, check_memory, require_ray
 from sim.studies.sweep_file import MAX_POINTS, SweepConfig, load_sweep
@@ -167,7 +167,7 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
         "n_seeds": job.n_seeds,
         "n_ok": len(ok),
         "diverged": [
-            {k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] == "diverged"
+            {k: m[k] for k in ("seed", "time_s", "reason") if k in m} for m in mets if m["status"] == DIVERGED
         ],
         "axes": axes,
         "denoiser": job.denoiser,
