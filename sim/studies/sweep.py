@@ -60,7 +60,7 @@ from sim.studies.executors import LocalPool, RayTasks, check_address, check_memo
 from sim.studies.sweep_file import MAX_POINTS, SweepConfig, load_sweep
 from sim.studies.sweep_identity import canonical_json, code_fingerprint, identity_id, point_identity, summary
 from sim.studies.sweep_plan import Point, plan, sweep_error
-from sim.studies.sweep_store import Store, check_store, probe_lock, read_store
+from sim.studies.sweep_store import DEFAULT_STORE, Store, check_store, probe_lock, read_store
 
 __all__ = [
     "SweepConfig",
@@ -268,7 +268,7 @@ def run_sweep(
     code = code_fingerprint()
     tick = (lambda stage: lambda k, n: progress(stage, k, n)) if progress else (lambda stage: None)
     cfg, scenario, pts = plan(path, code, tick("checked"))
-    store_path = Path(os.path.realpath(path.parent / cfg.store)) if cfg.store else Path(out) / "points.jsonl"
+    store_path = Path(os.path.realpath(path.parent / cfg.store)) if cfg.store else Path(out) / DEFAULT_STORE
     check_store(store_path, path)
     _check_writable(path, Path(out), store_path)
     check_out_dir(out, [path], command="sweep", name=cfg.name, keep=True)  # not this sweep's: refused before any work

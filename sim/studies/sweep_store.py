@@ -31,8 +31,10 @@ from models.base.errors import ScenarioError
 from sim.core.lifecycle import fault_point
 from sim.studies.sweep_identity import FORMAT, canonical_json
 
-__all__ = ["Store", "encode", "decode", "read_store", "check_store", "probe_lock"]
+__all__ = ["DEFAULT_STORE", "Store", "encode", "decode", "read_store", "check_store", "probe_lock"]
 
+#: The store's name in the sweep's folder when the sweep file names no ``store``.
+DEFAULT_STORE = "points.jsonl"
 _HEAD = b'{"format":"' + FORMAT.encode() + b'","check":"'
 _CHECK_LEN = 16
 

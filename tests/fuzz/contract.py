@@ -167,7 +167,9 @@ def _outputs(e: Expect, code: int) -> list[str]:
                         out.append(f"compare.csv: status ok with {k} = {v!r} ({r.get('config')}, {r.get('axis')})")
                         break
     elif e.command == "sweep":
-        store = e.extra.get("store") or e.out / "points.csv"
+        from sim.studies.sweep_store import DEFAULT_STORE
+
+        store = e.extra.get("store") or e.out / DEFAULT_STORE
         if not Path(store).is_file():
             out.append(f"exit {code} without the store {store}")
         if code == 0 and not (e.out / "best_denoiser.png").is_file():

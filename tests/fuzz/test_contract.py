@@ -156,3 +156,15 @@ def test_a_write_outside_the_working_folder_is_named(tmp_path: Path) -> None:
     e = Expect("validate", case, None, frozenset(), 20.0, sandbox=tmp_path)
     got = violations(outcome(0, stdout="s.yaml: ok (s, 1 ticks)\n"), e)
     assert any("a/x" in v for v in got), got
+
+
+def test_a_sweep_with_its_default_store_passes_and_one_without_it_is_named(case: Path) -> None:
+    """The oracle looks for the store where the sweep writes it by default
+    (``sim.studies.sweep_store.DEFAULT_STORE``, ``points.jsonl``; it looked for ``points.csv``
+    and so flagged every good sweep, or none when the store was missing)."""
+    e = Expect("sweep", case, case / "out", frozenset({"s.yaml"}), 20.0)
+    (case / "out").mkdir()
+    (case / "out" / "best_denoiser.png").write_bytes(b"png")
+    assert any("without the store" in v for v in violations(outcome(0), e))
+    (case / "out" / "points.jsonl").write_text("{}\n")
+    assert violations(outcome(0), e) == []
