@@ -21,12 +21,13 @@ from __future__ import annotations
 import codecs
 import gzip
 import io
+import os
 import zlib
 from pathlib import Path
 
 from models.base.errors import ScenarioError
 
-__all__ = ["read_text", "check_regular", "size_text"]
+__all__ = ["read_text", "check_regular", "text_size_estimate", "size_text"]
 
 _BOMS = (
     (codecs.BOM_UTF32_LE, "UTF-32"),
@@ -116,6 +117,22 @@ def check_regular(path: str | Path, key: str, max_bytes: int, what: str, why: st
     if size > max_bytes:
         raise ScenarioError(path, key, f"{size_text(size)}; {_cap_text(max_bytes, what, why)}")
     return size
+
+
+def text_size_estimate(path: str | Path) -> int:
+    """The size of ``path``'s text once decompressed, bytes, without reading it: the file's
+    size, or for gzip data (magic bytes ``1f 8b``) the larger of that and the size its trailer
+    records (ISIZE, the last member's size modulo 2^32: an estimate, which the cap of
+    :func:`read_text` bounds anyway); 0 for a file that cannot be looked at (the read names it)."""
+    try:
+        with Path(path).open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if fh.read(2) != b"\x1f\x8b" or size < 18:  # a gzip member is at least 18 bytes
+                return size
+            fh.seek(size - 4)
+            return max(size, int.from_bytes(fh.read(4), "little"))
+    except (OSError, ValueError):
+        return 0
 
 
 def _decode(raw: bytes, path: Path, key: str, what: str) -> str:

@@ -43,6 +43,7 @@ __all__ = [
     "check_batch_early",
     "check_disk",
     "check_free_space",
+    "check_in_memory",
     "recording_bytes",
     "OUTPUT_BYTES",
 ]
@@ -90,6 +91,23 @@ def available_memory_bytes() -> int:
         return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
         return 2**63
+
+
+def check_in_memory(need: int, file, key: str, what: str, fix: str, available: int | None = None) -> int:
+    """Refuse (:class:`ScenarioError` naming ``file`` and ``key``) work that needs about
+    ``need`` bytes of memory (``what``: "the record, read whole") beyond
+    :data:`MEMORY_FRACTION` of ``available`` (default :func:`available_memory_bytes`);
+    ``fix`` says what to do.  Return ``need``."""
+    have = available_memory_bytes() if available is None else int(available)
+    allowed = MEMORY_FRACTION * have
+    if need > allowed:
+        raise ScenarioError(
+            file,
+            key,
+            f"{what} needs about {_gib(need)} of memory and the machine has {_gib(have)} available; a command may "
+            f"plan to use {MEMORY_FRACTION:.0%} of it ({_gib(allowed)}): {fix} (docs/errors.md, Limits)",
+        )
+    return need
 
 
 def _own_rss_bytes() -> int:

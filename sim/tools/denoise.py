@@ -182,9 +182,11 @@ def denoise_main(files: list[Path], column: str, sample_hz: float, units: str, d
     from sim.core.atomic import atomic_dir
     from sim.core.limits import OUTPUT_BYTES, check_free_space
     from sim.core.outdir import check_out_dir
+    from sim.tools.gyro_record import check_records_memory
 
     out = Path(out)
     check_out_dir(out, files, command="denoise")  # before any work
+    check_records_memory([Path(f) for f in files])  # every record, before the first is read
     need = OUTPUT_BYTES["denoise"] + sum(_size(f) for f in files)  # its tables grow with the records
     check_free_space(need, out, out, "--out", "the output", "free some space or choose another --out")
     res = run_study([Path(f) for f in files], column, sample_hz, units, list(denoisers))

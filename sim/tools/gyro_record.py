@@ -27,7 +27,7 @@ import numpy as np
 
 from models.base.errors import ScenarioError
 from models.base.schema import MAX_MAGNITUDE, MIN_MAGNITUDE
-from models.base.textfile import read_text
+from models.base.textfile import check_regular, read_text, size_text, text_size_estimate
 from sim.tools.gyro_record_checks import check_column_name, check_rate_values
 
 __all__ = [
@@ -39,6 +39,9 @@ __all__ = [
     "TimingCheck",
     "GyroRecord",
     "read_record",
+    "check_records_memory",
+    "MAX_RECORD_BYTES",
+    "RECORD_MEMORY_FACTOR",
 ]
 
 #: Shortest record (or rest segment) analysed, samples.
@@ -49,6 +52,9 @@ REST_TRIM_S: float = 1.0
 RATE_TOLERANCE: float = 0.05
 #: The largest record read (bytes of CSV text, after gunzip): 1 GiB, some 30 million rows.
 MAX_RECORD_BYTES: int = 2**30
+#: Memory a record takes while it is read and parsed, in units of its text's size (the text,
+#: its lines, the column's strings, the floats): "about ten times its size".
+RECORD_MEMORY_FACTOR: int = 10
 TIME_COLUMNS: tuple[str, ...] = ("t_s", "t", "time", "time_s", "timestamp")
 REST_COLUMN: str = "movement"
 
@@ -102,10 +108,52 @@ class GyroRecord:
         return sum(len(s) for s in self.segments)
 
 
+_WHY = "the record is read whole, at about ten times its size in memory; cut it into pieces"
+
+
+def check_records_memory(files: list[Path], available: int | None = None) -> None:
+    """Refuse, before any is read, records whose reading would not fit in memory: read one
+    after the other, each at :data:`RECORD_MEMORY_FACTOR` times its text's size
+    (:func:`models.base.textfile.text_size_estimate`, at most :data:`MAX_RECORD_BYTES`), the
+    others' samples kept meanwhile (less than their text); at most
+    :data:`sim.core.limits.MEMORY_FRACTION` of ``available`` (default: ``MemAvailable``).
+
+    Raises
+    ------
+    ScenarioError
+        Against a file missing, not a regular file or beyond the cap (its size, or the
+        size its gzip trailer records); against the largest one, beyond the memory.
+    """
+    from sim.core.limits import check_in_memory
+
+    sizes = []
+    for f in files:
+        check_regular(f, "", MAX_RECORD_BYTES, "CSV", _WHY)
+        est = text_size_estimate(f)
+        if est > MAX_RECORD_BYTES:  # a gzip trailer's size is at most the text's
+            raise ScenarioError(
+                f,
+                "",
+                f"more than {size_text(MAX_RECORD_BYTES)} once decompressed (its gzip trailer records {est} bytes); "
+                f"at most {size_text(MAX_RECORD_BYTES)} of CSV text is read ({_WHY})",
+            )
+        sizes.append(est)
+    if not sizes:
+        return
+    big = max(range(len(sizes)), key=sizes.__getitem__)
+    need = RECORD_MEMORY_FACTOR * sizes[big] + sum(sizes) - sizes[big]
+    times = f"{size_text(sizes[big])} of CSV text, about {RECORD_MEMORY_FACTOR} times that in memory"
+    what = f"reading the record ({times})"
+    if len(files) > 1:
+        what = f"reading {len(files)} records (the largest {times} while it is read)"
+    check_in_memory(need, files[big], "", what, "cut the record into pieces or free some memory", available)
+
+
 def _open_text(file: Path) -> list[str]:
-    """The record's lines (:func:`models.base.textfile.read_text`: the cap, gzip, BOM, UTF-8)."""
-    why = "the record is read whole, at about ten times its size in memory; cut it into pieces"
-    return read_text(file, "", MAX_RECORD_BYTES, "CSV", why).splitlines()
+    """The record's lines (:func:`models.base.textfile.read_text`: the cap, gzip, BOM, UTF-8),
+    once :func:`check_records_memory` has found room for them."""
+    check_records_memory([file])
+    return read_text(file, "", MAX_RECORD_BYTES, "CSV", _WHY).splitlines()
 
 
 def _column(file: Path, lines: list[str], first: int, idx: int, ncol: int, key: str, name: str) -> np.ndarray:
