@@ -400,7 +400,9 @@ def sweep(
             "resolved": "loops resolved (gain designs, base motions)",
             "done": "sweep",
         }
-        with Progress("sweep", counted("points")) as prog:  # on stderr (sim.output.progress)
+        # the resolutions are counted as such: points that share their loops share one
+        by_task = {tasks["resolved"]: counted("distinct resolutions")}
+        with Progress("sweep", counted("points"), done_by_task=by_task) as prog:  # on stderr (sim.output.progress)
 
             def progress(stage: str, k: int, n: int) -> None:
                 prog.update(tasks[stage], k, n)

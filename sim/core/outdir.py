@@ -140,9 +140,12 @@ class Writer:
     legacy: bool = False
 
     def describe(self) -> str:
-        """``losim sweep (sweep 'x')``, ``losim run``, ``an older losim``."""
+        """``losim sweep (sweep 'x')``, ``losim run``, ``an older losim``, ``losim (a folder
+        holding nothing but its marker)``."""
         if self.command == "?":
             return "an older losim (its marker does not say which command)"
+        if not self.command:
+            return "losim (a folder holding nothing but its marker)"
         return f"losim {self.command}" + (f" (sweep '{self.name}')" if self.name is not None else "")
 
 

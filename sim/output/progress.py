@@ -52,6 +52,9 @@ class Progress:
         The command (``run``, ``compare``, ``sweep``): ``losim LABEL: ...``.
     done
         ``done(k, n)``: what ``k`` of ``n`` is in words (default ``"k of n"``).
+    done_by_task
+        ``done`` for the tasks that count something else (a sweep's points, and its
+        resolutions: ``{"loops resolved": counted("resolutions")}``), by task name.
     stream, quiet_s, every_s
         Where it is shown (stderr), after how much wall time, and how often off a terminal.
     """
@@ -61,12 +64,14 @@ class Progress:
         label: str,
         done: Callable[[int, int], str] | None = None,
         *,
+        done_by_task: dict[str, Callable[[int, int], str]] | None = None,
         stream: TextIO | None = None,
         quiet_s: float = 2.0,
         every_s: float = 10.0,
     ) -> None:
         self.label = label
         self.done = done or (lambda k, n: f"{k} of {n}")
+        self.done_by_task = dict(done_by_task or {})
         self.stream = stream if stream is not None else sys.stderr
         self.quiet_s = quiet_s
         self.every_s = every_s
@@ -90,6 +95,9 @@ class Progress:
         """The progress of the task named like the command (the runner's callback)."""
         self.update(self.label, k, n)
 
+    def _done(self, task: str, k: int, n: int) -> str:
+        return self.done_by_task.get(task, self.done)(k, n)
+
     def left_s(self, k: int, n: int, now: float | None = None, task: str | None = None) -> float:
         """The wall time left of ``task`` at its pace so far, s."""
         now = time.monotonic() if now is None else now
@@ -104,7 +112,7 @@ class Progress:
         pct = 100.0 * k / n if n else 100.0
         name = "" if task == self.label else f"{task} "
         return (
-            f"losim {self.label}: {name}{pct:.0f}% ({self.done(k, n)}), "
+            f"losim {self.label}: {name}{pct:.0f}% ({self._done(task, k, n)}), "
             f"{_dur(now - self._t0)} elapsed, about {_dur(self.left_s(k, n, now, task))} left"
         )
 
@@ -148,7 +156,7 @@ class Progress:
         if task not in self._tasks:
             desc = f"losim {self.label}" + ("" if task == self.label else f" {task}")
             self._tasks[task] = self._bar.add_task(desc, total=n, done="")
-        self._bar.update(self._tasks[task], completed=k, total=n, done=self.done(k, n))
+        self._bar.update(self._tasks[task], completed=k, total=n, done=self._done(task, k, n))
 
     def close(self) -> None:
         """Remove the bars (if any were shown)."""

@@ -46,3 +46,13 @@ def test_the_root_is_named_as_such(here: Path) -> None:
     assert encloses_here("/") == "the root folder"
     with pytest.raises(typer.BadParameter, match="is the root folder"):
         out_dir(Path("/"))
+
+
+def test_every_writer_is_described_in_words() -> None:
+    """A folder holding nothing but its marker was described as ``losim `` (nothing after)."""
+    from sim.core.outdir import COMMANDS, Writer
+
+    assert Writer("").describe() == "losim (a folder holding nothing but its marker)"
+    assert Writer("?").describe().startswith("an older losim")
+    assert Writer("sweep", "x").describe() == "losim sweep (sweep 'x')"
+    assert all(Writer(c).describe() == f"losim {c}" for c in COMMANDS)

@@ -31,6 +31,19 @@ def test_counted_units_and_the_single_task_form() -> None:
     assert buf.getvalue().startswith("losim sweep: 25% (3 of 12 points), ")
 
 
+def test_a_task_may_count_something_else() -> None:
+    """A sweep's resolutions are not its points: the task says what it counts."""
+    buf = io.StringIO()
+    res = "loops resolved"
+    p = Progress("sweep", counted("points"), done_by_task={res: counted("resolutions")}, stream=buf, quiet_s=0.0)
+    p.every_s = 0.0
+    p.update(res, 1, 4)
+    p.update("points checked", 5, 10)
+    lines = buf.getvalue().splitlines()
+    assert lines[0].startswith("losim sweep: loops resolved 25% (1 of 4 resolutions), ")
+    assert lines[1].startswith("losim sweep: points checked 50% (5 of 10 points), ")
+
+
 def test_quiet_at_first_and_throttled() -> None:
     buf = io.StringIO()
     p = Progress("sweep", stream=buf, quiet_s=3600.0)
