@@ -34,6 +34,14 @@ _DEG = math.pi / 180.0
 MAX_PROFILE_BYTES = 32 * 2**20
 
 
+def _exists(path: Path) -> bool:
+    """Whether something is at ``path`` (false for a name the system refuses)."""
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
+
+
 def _read_profile(
     prof: RateProfile,
     scenario_dir: Path,
@@ -44,7 +52,7 @@ def _read_profile(
     path = Path(prof.file)
     if not path.is_absolute():
         path = Path(scenario_dir) / path
-    if not is_file(path):
+    if not is_file(path) and not _exists(path):  # (what exists is named by the read: a folder, a pipe)
         raise ScenarioError(
             scenario_file if scenario_file is not None else path,
             f"{key}.file",

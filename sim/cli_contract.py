@@ -37,6 +37,8 @@ from typing import Any
 from typer.core import TyperGroup
 from typer.exceptions import Abort
 
+from sim.core.outpath import DISK_FULL
+
 try:  # typer >= 0.2x runs on its own copy of click
     from typer._click import core as _core
     from typer._click import exceptions as _exc
@@ -98,9 +100,6 @@ def _usage_line(exc: _exc.UsageError) -> str:
     else:
         parts.append(exc.format_message())
     return _one_line(": ".join(p.rstrip(".") if i == len(parts) - 1 else p for i, p in enumerate(parts)))
-
-
-_DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)  # sim.core.atomic.DISK_FULL
 
 
 def _disk_full_line(exc: OSError) -> str:
@@ -194,7 +193,7 @@ class LosimGroup(TyperGroup):
                 except Exception:  # noqa: BLE001 - best effort while exiting
                     pass
                 sys.exit(141)
-            if exc.errno in _DISK_FULL:  # the disk filled (or a quota or size limit was hit) meanwhile
+            if exc.errno in DISK_FULL:  # the disk filled (or a quota or size limit was hit) meanwhile
                 _die(_disk_full_line(exc), EXIT_USAGE)
             self._internal(exc, argv)
         except Exception as exc:  # noqa: BLE001 - the contract: no traceback, one line, exit 3

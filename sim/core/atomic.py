@@ -53,6 +53,7 @@ from pathlib import Path
 from models.base.filename import file_name
 from sim.core.lifecycle import fault_point
 from sim.core.outdir import MARKER, TMP_TAG, check_replaceable, marker_text
+from sim.core.outpath import DISK_FULL  # re-exported: the one definition is there
 
 __all__ = [
     "DISK_FULL",
@@ -65,9 +66,6 @@ __all__ = [
     "short_stem",
 ]
 
-#: The errors of a write that the file system refused while the command ran: no space, no
-#: quota left, a file-size limit, a file system that became read-only.
-DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)
 
 _AT_FDCWD = -100
 _RENAME_NOREPLACE = 1

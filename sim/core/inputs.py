@@ -1,10 +1,11 @@
 """The files a scenario loads, found before any work.
 
 A run reads the scenario file and, through its keys, :data:`FILE_KEYS`: the MJCF model
-``gimbal.model_file`` (relative to the scenario's folder, as :func:`sim.core.resolve.resolve`
-reads it) and the base-rate profile CSV ``disturbance.base_rate.profile_csv.file``
-(relative to the scenario's folder unless absolute, as
-:func:`models.disturbance_profile.profile_rates` reads it).  Those are the files an output
+``gimbal.model_file`` (relative to the scenario's folder, as
+:func:`sim.core.loaded_files.read_model_file` reads it when the scenario is resolved) and
+the base-rate profile CSV ``disturbance.base_rate.profile_csv.file`` (relative to the
+scenario's folder unless absolute, as :func:`models.disturbance_profile.profile_rates`
+reads it).  Those are the files an output
 folder must not hold (:func:`sim.core.outdir.check_out_dir`: replacing the folder would
 delete them) and the files a sweep point's identity hashes
 (:mod:`sim.studies.sweep_identity`).

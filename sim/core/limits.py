@@ -1,7 +1,9 @@
 """The stated limits of a run, checked up front (``docs/errors.md``, "Limits").
 
-Two kinds:
+Four kinds:
 
+* **counts**: :data:`MAX_SEEDS`, the runs of one batch (checked by the command-line
+  options and the sweep file before anything is built from them);
 * **caps** on what one stage can do in bounded time: the gyro latency in control ticks
   (:data:`MAX_LATENCY_TICKS`, :func:`check_latency`: the linear model carries one delay
   state per tick of latency, and the gain design, margins and prediction cost grows with the
@@ -12,7 +14,11 @@ Two kinds:
   (the runner holds every tick of every run in memory until the metrics are computed;
   when it streams, only this function changes), and :func:`check_run` refuses a run whose
   estimate exceeds :data:`MEMORY_FRACTION` of the memory the machine has available
-  (``MemAvailable`` of ``/proc/meminfo``, else the physical memory).
+  (``MemAvailable`` of ``/proc/meminfo``, else the physical memory); :func:`check_in_memory`
+  is the same refusal for other work whose memory is known (a gyro record read whole);
+* **disk**: :func:`check_disk` and :func:`check_free_space` refuse an output folder whose
+  estimated size (the recording, ``OUTPUT_BYTES`` for the other files) exceeds
+  :data:`DISK_FRACTION` of the free space where it goes.
 
 Each refusal is a :class:`~models.base.errors.ScenarioError` naming the file, the key that
 makes the run big, the estimate or the cap, and what the machine has.
@@ -32,6 +38,7 @@ __all__ = [
     "MAX_TICKS",
     "MAX_LATENCY_TICKS",
     "MEMORY_FRACTION",
+    "DISK_FRACTION",
     "PROCESS_BYTES",
     "MemoryEstimate",
     "available_memory_bytes",
@@ -57,6 +64,8 @@ MAX_TICKS = 2**40
 MAX_LATENCY_TICKS = 64
 #: Share of the available memory one run may plan to use.
 MEMORY_FRACTION = 0.8
+#: Share of the free disk space where an output folder goes that the output may plan to use.
+DISK_FRACTION = 0.8
 
 #: The resident memory of a losim process before its first run, bytes: Python with NumPy,
 #: SciPy, MuJoCo, numba, python-control, rerun and losim imported and a scenario resolved
@@ -273,7 +282,7 @@ def recording_bytes(scn, n_traces: int = 1) -> int:
 
 def check_free_space(need: int, out: Path, file, key: str, what: str, fix: str) -> int:
     """Refuse (:class:`ScenarioError` naming ``file`` and ``key``) an output of ``need`` bytes
-    (``what``: "the recording") that would not fit in :data:`MEMORY_FRACTION` of the free
+    (``what``: "the recording") that would not fit in :data:`DISK_FRACTION` of the free
     space where the folder ``out`` goes (its nearest existing ancestor); ``fix`` says what to
     do.  Return ``need``."""
     import shutil
@@ -285,7 +294,7 @@ def check_free_space(need: int, out: Path, file, key: str, what: str, fix: str) 
         free = shutil.disk_usage(anc).free
     except OSError:
         return need
-    if need > MEMORY_FRACTION * free:
+    if need > DISK_FRACTION * free:
         raise ScenarioError(
             file,
             key,

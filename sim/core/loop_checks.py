@@ -80,7 +80,8 @@ def unstable_poles(loops: dict[str, Any], reports: dict[str, Any]) -> dict[str, 
 
 
 def _pole_text(q: complex, control_hz: float) -> str:
-    """``s=+205+969j rad/s (154 Hz; it grows e-fold every 4.88 ms)`` for a pole ``z = q``."""
+    """``s=+205+969j rad/s (154 Hz; it grows e-fold every 0.00488 s)`` for a pole ``z = q``
+    outside the unit circle (``s.real > 0``)."""
     s = complex(np.log(q)) * control_hz
     f = abs(s.imag) / (2 * math.pi)
     freq = f"{f:.4g} Hz" if f > 0 else "a real pole, 0 Hz"

@@ -10,7 +10,9 @@ temporary folder) will be created, and removes both: ``os.access`` is no test fo
 for a read-only file system or a pseudo file system such as ``/proc``.
 
 Both return a reason (one short phrase) or ``None``; :mod:`sim.core.outdir` turns a reason
-into the command's one-line refusal.
+into the command's one-line refusal.  :data:`DISK_FULL` is what a write that was possible up
+front may still fail with (defined here, a module of the standard library only, for
+:mod:`sim.core.atomic` and the command line's :mod:`sim.cli_contract` alike).
 """
 
 from __future__ import annotations
@@ -21,7 +23,11 @@ import secrets
 import stat
 from pathlib import Path
 
-__all__ = ["PROBE_TAG", "path_problem", "probe_writable", "os_reason", "prefixes"]
+__all__ = ["DISK_FULL", "PROBE_TAG", "path_problem", "probe_writable", "os_reason", "prefixes"]
+
+#: The errors of a write that the file system refused while the command ran: no space, no
+#: quota left, a file-size limit, a file system that became read-only.
+DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)
 
 #: Tag in the name of the short-lived probe folder (removed at once).
 PROBE_TAG = ".losim-probe."

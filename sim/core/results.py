@@ -1,4 +1,11 @@
-"""Per-run metrics as JSON-ready dictionaries, and the JSON writer of the output files."""
+"""Per-run metrics as JSON-ready dictionaries, and the JSON writer of the output files.
+
+:func:`settle` decides, once per result, each run's outcome from its trace (a run whose
+metrics overflow or are not finite becomes diverged, with its reason) and computes the
+metrics; :func:`run_metrics` is ``metrics.json``'s runs (each run's status from
+:mod:`sim.core.status`), with the linear model's predictions and their confidence
+(:func:`predictions_or_reason`); :func:`write_json` writes a document.
+"""
 
 from __future__ import annotations
 
