@@ -148,7 +148,12 @@ def check_design(loop: AxisLoop, spec: ClosedLoopSpec, axis: str, strict: bool =
             continue
         share = float(shares[int(np.argmin(np.abs(pz - q)))])
         if abs(q) > 1.0 + 1e-9:
-            raise DesignError(f"{key}: the loop of {axis} is unstable with that spec (pole z={q:.4g})")
+            sq = complex(np.log(complex(q))) / t
+            raise DesignError(
+                f"{key}: the loop of {axis} is unstable with that spec (pole z={q:.4g}: s={sq.real:+.4g}"
+                f"{sq.imag:+.4g}j rad/s, {abs(sq.imag) / (2 * math.pi):.4g} Hz); lower "
+                "controller.closed_loop.natural_hz, or move a slow denoiser or gyro filter out of the loop's band"
+            )
         if abs(q) >= 1.0 - 1e-9:
             if share < 1e-6:
                 # the PI integrator cancelled by the plant's zero at DC (a cable spring makes
