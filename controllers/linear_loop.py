@@ -407,12 +407,42 @@ def modal_step_shares(sys: control.StateSpace) -> tuple[np.ndarray, np.ndarray]:
 
 
 def h2_squared(sys: control.StateSpace) -> float:
-    """Squared H2 norm of a stable discrete system: ``sum_k h[k]^2`` (discrete Lyapunov)."""
+    """Squared H2 norm of a stable discrete system: ``sum_k h[k]^2`` (discrete Lyapunov).
+
+    A system with modes on or outside the unit circle has an infinite norm, unless those
+    modes are hidden (all unobservable, or all uncontrollable: :func:`_without_hidden_modes`),
+    when the norm is that of the rest."""
     ss = sys if isinstance(sys, control.StateSpace) else control.tf2ss(sys)
     a, b, c, d = (np.asarray(x, float) for x in (ss.A, ss.B, ss.C, ss.D))
     if a.size == 0:
         return float((d**2).sum())
     if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
-        return float("inf")
-    p = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
-    return float((c @ p @ c.T + d @ d.T)[0, 0])
+        hidden = _without_hidden_modes(a, b, c)
+        if hidden is None:
+            return float("inf")
+        a, b, c = hidden
+        if a.size == 0:
+            return float((d**2).sum())
+    p = scipy.linalg.solve_discrete_lyapunov(a, b @ b.conj().T)
+    return float(np.real(c @ p @ c.conj().T + d @ d.T)[0, 0])
+
+
+def _without_hidden_modes(a: np.ndarray, b: np.ndarray, c: np.ndarray, tol: float = 1e-9):
+    """``(a, b, c)`` without its modes on or outside the unit circle, when every one of them
+    is unobservable or every one uncontrollable (the integrator of a PI with ``ki = 0``:
+    driven by the error, seen by nothing), else None.  Ordered complex Schur forms
+    ``A = Q T Q^H``: with those modes first, the output does not see them when ``C Q_1 = 0``
+    and the rest is ``(T_22, (Q^H B)_2, C Q_2)``; with them last, nothing drives them when
+    ``(Q^H B)_2 = 0`` and the rest is ``(T_11, (Q^H B)_1, C Q_1)``."""
+    for outside_first in (True, False):
+
+        def sel(x, outside_first=outside_first):
+            return (abs(x) >= 1.0 - 1e-12) if outside_first else (abs(x) < 1.0 - 1e-12)
+
+        t, q, k = scipy.linalg.schur(a.astype(complex), output="complex", sort=sel)
+        qb, cq = q.conj().T @ b, c @ q
+        if outside_first and np.linalg.norm(cq[:, :k]) <= tol * max(np.linalg.norm(c), 1e-300):
+            return t[k:, k:], qb[k:], cq[:, k:]
+        if not outside_first and np.linalg.norm(qb[k:]) <= tol * max(np.linalg.norm(b), 1e-300):
+            return t[:k, :k], qb[:k], cq[:, :k]
+    return None
