@@ -123,6 +123,8 @@ def _closed_forms(res: SimResult, out: dict[str, dict[str, float]]) -> None:
             hold = max(1, int(round(scn.control_hz / gyro_hz)))
             var = nd**2 * scn.physics_hz / 2
         ratio = loop.noise_gain_held(hold) if hold > 1 else loop.noise_gain_white()
+        if not math.isfinite(ratio):
+            continue  # an unstable loop's (never shown: it predicts nothing), not a figure
         out[axis]["rate_noise_ratio"] = ratio
         out[axis]["gyro_noise_var_dps2"] = var
         if quiet:
