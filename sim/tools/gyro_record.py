@@ -164,11 +164,16 @@ def _column(file: Path, lines: list[str], first: int, idx: int, ncol: int, key: 
         if len(parts) != ncol:
             raise ScenarioError(file, key, f"line {ln}: {len(parts)} fields, the header has {ncol}")
         vals.append(parts[idx])
-    try:
+    text = "".join(vals)
+    try:  # plain decimal ASCII only: Python's float() also reads '1_000' and non-ASCII digits
+        if not text.isascii() or "_" in text:
+            raise ValueError
         x = np.array(vals, dtype=float)
     except ValueError:
         for r, v in enumerate(vals):
             try:
+                if not v.isascii() or "_" in v:
+                    raise ValueError
                 float(v)
             except ValueError:
                 raise ScenarioError(
@@ -285,6 +290,9 @@ def read_record(file: Path, column: str, sample_hz: float, units: str) -> GyroRe
         raise ScenarioError(file, "", f"line {hdr_i + 1} should name the columns, got numbers: {lines[hdr_i][:60]}")
     if column not in names:
         raise ScenarioError(file, "--column", f"no column '{column}'; columns: {', '.join(names)}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ScenarioError(file, "", f"line {hdr_i + 1}: the column name '{dup[0]}' is given twice; names must differ")
     check_column_name(file, column, TIME_COLUMNS, REST_COLUMN)
     for suffix, u in (("_rps", "rps"), ("_dps", "dps")):
         if column.endswith(suffix) and units != u:

@@ -140,3 +140,23 @@ def test_denoise_needs_a_rate_above_its_study_frequencies(tmp_path: Path) -> Non
     with pytest.raises(ScenarioError, match=r"40 Hz is not above 40 Hz") as e:
         run_study([f], "gx_dps", 40.0, "dps", ["none"])
     assert (e.value.file, e.value.key) == ("denoise", "--sample-hz")
+
+
+@pytest.mark.parametrize("value", ["1_000", "\u0661\u0662", "\uff11"])  # Python's float() reads each of these
+def test_only_plain_decimal_numbers_are_read(tmp_path: Path, value: str) -> None:
+    rng = np.random.default_rng(6)
+    rows = [repr(float(v)) for v in rng.standard_normal(MIN_SAMPLES + 10)]
+    rows[5] = value
+    f = tmp_path / "r.csv"
+    f.write_text("gz_dps\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    with pytest.raises(ScenarioError, match=rf"line 7 \(data row 6\): '{value}' in column 'gz_dps' is not a number"):
+        read_record(f, "gz_dps", FS, "dps")
+
+
+def test_a_column_name_given_twice_is_refused(tmp_path: Path) -> None:
+    rng = np.random.default_rng(7)
+    x = rng.standard_normal(MIN_SAMPLES + 10)
+    f = tmp_path / "d.csv"
+    f.write_text("t_s,gz,gz\n" + "".join(f"{i / FS!r},{float(v)!r},{float(v)!r}\n" for i, v in enumerate(x)))
+    with pytest.raises(ScenarioError, match="the column name 'gz' is given twice"):
+        read_record(f, "gz", FS, "dps")
