@@ -389,7 +389,8 @@ def test_mujoco_instability_ends_the_run_diverged(tmp_path, home) -> None:
         "disturbance.linear_vibration.random=[{axis: z, psd: [[5, 1e12], [200, 1e12]]}]",
     )
     assert code == 1, err
-    assert err == ""
+    # nothing but the documented progress lines (a line every 10 s once a run takes over 2 s)
+    assert all(re.match(r"losim run: \d+% \(", ln) for ln in err.splitlines()), err
     assert doc["status"] == "diverged"
     assert doc["reason"].startswith("MuJoCo: NaN, Inf or huge value"), doc["reason"]
     assert "diverged" in out
