@@ -466,7 +466,16 @@ def denoise(
     out: Annotated[Path, typer.Option("--out", help="Output folder.", callback=opts.out_dir)] = Path("out/denoise"),
 ) -> None:
     """Offline study of the denoisers: the seed's Table 1, its 0.5 Hz test, error against truth."""
-    specs = _denoiser_specs(denoisers, "denoise")
+
+    def check_out() -> None:  # before the denoisers' and the study's imports (seconds)
+        from sim.core.outdir import check_out_dir
+
+        try:
+            check_out_dir(out, files or [], command="denoise")
+        except ScenarioError as exc:
+            _fail(exc.one_line())
+
+    specs = _denoiser_specs(denoisers, "denoise", then=check_out)
     from sim.tools.denoise import denoise_main
 
     try:
