@@ -12,14 +12,14 @@ exception no check anticipated is exit code 3, with the trace in a file
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated
 
 import typer
 
 from models.base.errors import ScenarioError
 from sim import cli_options as opts
+from sim.cli_checks import _check_executor, _check_scenario, _denoiser_specs, _fail, _usage_fail
 from sim.cli_contract import LosimGroup
 
 app = typer.Typer(
@@ -46,72 +46,11 @@ def _sets(set_: list[str] | None, strict: bool) -> list[str]:
     return [*(set_ or []), *(["controller.strict=true"] if strict else [])]
 
 
-def _fail(msg: str, code: int = 2) -> NoReturn:
-    one_line = " ".join(str(msg).split())  # a message with newlines still ends as ONE line
-    typer.echo(f"losim: {one_line}", err=True)
-    raise typer.Exit(code)
-
-
-def _usage_fail(command: str, option: str, msg: str) -> NoReturn:
-    """End ``command`` for a bad command line: ``losim: COMMAND: OPTION: MESSAGE``, exit code
-    2 (docs/errors.md; ``option`` is the option or the argument's name, ``PATH``)."""
-    _fail(f"{command}: {option}: {msg}")
-
-
 def _input_errors() -> tuple[type[Exception], ...]:
     """The exceptions that mean "the user's input is wrong" (exit code 2)."""
     from filters.config import DenoiserSpecError
 
     return (ScenarioError, DenoiserSpecError)
-
-
-def _denoiser_specs(
-    text: str, command: str, option: str = "--denoisers", then: Callable[[], None] | None = None
-) -> list[str]:
-    """The comma-separated denoiser specs of ``option`` of ``command`` (``filters.spec``); a
-    malformed list ends the command with one line, ``losim: COMMAND: OPTION: MESSAGE``.
-
-    ``then`` runs once the list's syntax has passed, before the denoisers' classes are
-    imported to complete their parameters (seconds: python-control, scipy, numba): the
-    light checks of the command's other inputs (:func:`_check_scenario`)."""
-    from filters.spec import SpecError, split_denoiser_specs
-    from models.base.names import forbidden_char
-    from sim.studies.sweep_identity import denoiser_key
-
-    def fail(msg: str) -> NoReturn:
-        _usage_fail(command, option, msg)
-
-    try:
-        specs = split_denoiser_specs(text)
-    except SpecError as exc:
-        fail(str(exc))
-    if not specs:
-        fail(f"names no denoiser ('{text}'); give a comma-separated list such as none,lowpass")
-    if command == "compare":  # before the registry (and its libraries) is loaded
-        from sim.studies.compare_configs import check_count
-
-        try:
-            check_count(len(specs), command, option, "denoisers")
-        except ScenarioError as exc:
-            _fail(exc.one_line())
-    if then is not None:
-        then()
-    seen: dict[str, str] = {}  # denoiser_key -> the spec that first gave it
-    for spec in specs:
-        if bad := forbidden_char(spec):
-            fail(f"'{spec}' holds {bad}; a denoiser spec is one line of text")
-        try:
-            key = denoiser_key(spec)
-        except SpecError as exc:  # a parameter value that is not plain YAML data
-            fail(str(exc))
-        if (first := seen.get(key)) is not None:
-            fail(
-                f"'{spec}' is given twice"
-                if first == spec
-                else f"'{spec}' is the same denoiser as '{first}' once its parameters are completed from their defaults"
-            )
-        seen[key] = spec
-    return specs
 
 
 ExecutorOpt = Annotated[
@@ -121,33 +60,6 @@ ExecutorOpt = Annotated[
 AddressOpt = Annotated[
     str | None, typer.Option("--address", help="Ray cluster address (with --executor ray).", callback=opts.address)
 ]
-
-
-def _check_executor(command: str, executor: str, address: str | None) -> None:
-    """``--executor`` of ``command`` is local or ray; ``--address`` only goes with ray."""
-    if executor not in ("local", "ray"):
-        _usage_fail(command, "--executor", f"'{executor}' is not one of local, ray")
-    if address is not None and executor != "ray":
-        _usage_fail(command, "--address", f"a Ray cluster address needs --executor ray (the executor is {executor})")
-
-
-def _check_scenario(scenario: Path, sets: list[str]) -> None:
-    """Refuse ``scenario`` with ``sets`` for what its schema refuses (YAML, schema, ``--set``:
-    ``sim.core.scenario.load_scenario``) before a command imports the modules of its work.
-
-    The command line is light until a command needs more: this module and the dispatch
-    import typer, the strict YAML reader and the schema (pydantic), and a command imports the
-    simulator, the linear model and the plots (MuJoCo, numba, python-control, scipy,
-    matplotlib, rerun: seconds) only once its input has passed these checks, so a refusal
-    of the input takes well under a second (``tests/unit/test_import_light.py``).  The
-    commands whose own code loads the scenario first (``run``, ``validate``) need not call it.
-    """
-    from sim.core.scenario import load_scenario
-
-    try:
-        load_scenario(scenario, sets)
-    except ScenarioError as exc:
-        _fail(exc.one_line())
 
 
 def _one_line(exc: Exception, scenario: Path) -> str:
