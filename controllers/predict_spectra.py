@@ -2,14 +2,17 @@
 
 One-sided, per Hz, ``0 < f < control_hz / 2``; ``var = integral S df``:
 
-* gyro error at the ticks (:func:`gyro_noise_psd`): each component of ``models.gyro`` at
-  the physics rate (white of two-sided density ``ND^2/2``, the held white of
-  ``white_hold_s``, the AR(p) process and its white floor held from ``sample_hz``, the
-  Gauss-Markov bank of the bias instability, the rate random walk), times the gyro's
-  low-pass at the physics rate, aliased by sampling at the gyro output rate
-  (``S_o(f) = sum_i S(f + i f_o)``), then decimated or held to the control rate (a hold
-  of ``H`` ticks multiplies by ``|sum_{i<H} z^-i|^2 / H^2``, averaged over the hold
-  phase), plus the output quantisation as white noise of variance ``q^2/12``;
+* gyro error at the ticks (:func:`gyro_noise_psd`): each component of
+  ``models.gyro_signal.gyro_error`` on the gyro output grid ``f_o`` (white of two-sided
+  density ``ND^2/2`` up to ``f_o / 2``, i.e. output variance ``ND^2 f_o / 2``; the held
+  white of ``white_hold_s``, the AR(p) process and its white floor held from
+  ``sample_hz`` and the Gauss-Markov bank of the bias instability, each a held process
+  read at the output instants: held on the coarsest grid common to both, then aliased
+  ``S_o(f) = sum_i S(f + i f_o)``; the rate random walk), times the gyro's low-pass
+  discretised at ``f_o``, then decimated or held to the control rate (a hold of ``H``
+  ticks multiplies by ``|sum_{i<H} z^-i|^2 / H^2``, averaged over the hold phase), plus
+  the output quantisation as white noise of variance ``q^2/12``.  None of it depends on
+  the physics rate;
 * base rate and linear vibration (:func:`base_psd`): the scenario's PSD tables
   (``models.disturbance``), the velocity spectrum of a vibration being
   ``g^2 S_a / (2 pi f)^2``; base sines are lines.
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
 
@@ -26,6 +30,7 @@ from models import noise
 from models.disturbance import STANDARD_GRAVITY, DisturbanceConfig
 from models.disturbance_psd import rate_psd_at
 from models.gyro import ARNoise, GyroConfig, IEEENoise, resolve_gyro
+from models.gyro_signal import flicker_hold
 
 __all__ = ["BaseSpectra", "base_psd", "dirichlet2", "freq_grid", "gyro_noise_psd"]
 
@@ -69,85 +74,104 @@ def _ratio(a: float, b: float) -> int:
     return int(n)
 
 
-def gyro_noise_psd(gyro: GyroConfig, physics_hz: float, control_hz: float, f: np.ndarray) -> dict[str, np.ndarray]:
-    """One-sided PSD of each component of the gyro error at the control ticks, (rad/s)²/Hz.
+def _fine(fo: float, block_hz: float) -> tuple[int, int]:
+    """The coarsest grid holding both the output instants and the blocks of a process held
+    at ``block_hz``: ``(k, h)`` with grid rate ``k fo`` = ``h block_hz``, ``k`` the least."""
+    fr = Fraction(block_hz / fo).limit_denominator(1_000_000)
+    return fr.numerator, fr.denominator  # k fo = h block_hz  <=>  block_hz / fo = k / h
 
-    Keys are those of :data:`SOURCES` that the gyro has (``gyro_white`` includes the AR
-    model's white floor; ``quantization`` is ``q^2/12`` white).  The sequence is the one
-    :func:`models.gyro.gyro_error` returns, less its constant bias and its start-up
-    calibration (a constant); see the module docstring for the steps.
-    """
-    cfg = resolve_gyro(gyro)
-    fp, fc = float(physics_hz), float(control_hz)
-    fo = float(cfg.output_hz or fc)
-    dec = _ratio(fp, fo)
-    f = np.asarray(f, float)
-    # evaluate physics-rate two-sided spectra at the aliases f + i fo (i < dec)
-    fa = f[None, :] + fo * np.arange(dec)[:, None]
-    xp = 2 * math.pi * fa / fp  # rad per physics sample
-    zinv = np.exp(-1j * xp)
-    lp = np.ones_like(xp)
-    if cfg.bandwidth_hz is not None:
-        bb, aa = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, fp, "zoh")
-        lp = np.abs(np.polyval(bb[::-1], zinv) / np.polyval(aa[::-1], zinv)) ** 2
+
+def _output_psd(cfg: GyroConfig, fo: float, f: np.ndarray) -> dict[str, np.ndarray]:
+    """Two-sided PSD of each random component of the record at the output rate ``fo``
+    (``models.gyro_signal.gyro_error``, Notes, steps 1-2), per Hz, at ``f`` (any ``f``: the
+    spectrum of a sequence at ``fo`` is periodic in ``fo``)."""
     comps: dict[str, np.ndarray] = {}
 
     def add(name: str, s2: np.ndarray) -> None:
         comps[name] = comps.get(name, 0.0) + s2
 
+    def held_at_output(s_block, block_hz: float) -> np.ndarray:
+        # a process at block_hz, held, read at the output instants: held on the fine
+        # grid k fo (h fine samples per block), then decimated by k (alias sum)
+        k, h = _fine(fo, block_hz)
+        fg = k * fo
+        fa = f[None, :] + fo * np.arange(k)[:, None]
+        return np.sum(s_block(fa) * dirichlet2(2 * math.pi * fa / fg, h) / h**2, axis=0)
+
+    x = 2 * math.pi * f / fo  # rad per output sample
+    zinv = np.exp(-1j * x)
     nz = cfg.noise
-    dt = 1.0 / fp
     if isinstance(nz, IEEENoise):
         nd = nz.noise_density_dps_rthz * _DEG
         if nd > 0:
             if cfg.white_hold_s is None:
-                add("gyro_white", np.full_like(xp, nd * nd / 2.0))
+                add("gyro_white", np.full_like(x, nd * nd / 2.0))
             else:
-                h = _ratio(cfg.white_hold_s, dt)
-                std2 = nd * nd / (2.0 * cfg.white_hold_s)
-                add("gyro_white", std2 * dirichlet2(xp, h) / (h * fp))
+                h = cfg.white_hold_s  # blocks of variance ND^2 / (2 h) at 1 / h: PSD ND^2 / 2
+                add("gyro_white", held_at_output(lambda fa: np.full_like(fa, nd * nd / 2.0), 1.0 / h))
         b = nz.bias_instability_dph * _DPH
         if b > 0:
             var = b * b / math.pi * noise._LN_STEP
-            phi = np.exp(-2 * math.pi * noise.FLICKER_CORNERS_HZ * dt)
-            tot = np.zeros_like(xp)
-            for ph in phi:
-                tot += (1 - ph * ph) * var / np.abs(1 - ph * zinv) ** 2
-            add("bias_instability", tot / fp)
+            fb = fo / flicker_hold(fo)
+            phi = np.exp(-2 * math.pi * noise.FLICKER_CORNERS_HZ / fb)
+
+            def s_flicker(fa: np.ndarray) -> np.ndarray:
+                z = np.exp(-2j * math.pi * fa / fb)
+                return sum((1 - p * p) * var / np.abs(1 - p * z) ** 2 for p in phi) / fb
+
+            add("bias_instability", held_at_output(s_flicker, fb))
         k = nz.rate_random_walk_dph_rth * _RRW
         if k > 0:
-            add("rate_random_walk", k * k * dt / (fp * np.abs(1 - zinv) ** 2))
+            add("rate_random_walk", k * k / (fo * fo * np.abs(1 - zinv) ** 2))
     elif isinstance(nz, ARNoise):
-        hold = _ratio(fp, nz.sample_hz)
-        held = dirichlet2(xp, hold) / hold**2
+        fs = nz.sample_hz
         if nz.driving_std_dps > 0:
             a = np.asarray(nz.coefficients, float)
-            za = np.exp(-1j * 2 * math.pi * fa[..., None] / nz.sample_hz * np.arange(1, a.size + 1))
-            s_ar = (nz.driving_std_dps * _DEG) ** 2 / nz.sample_hz / np.abs(1 - za @ a) ** 2
-            add("gyro_ar", s_ar * held)
+            sw2 = (nz.driving_std_dps * _DEG) ** 2
+
+            def s_ar(fa: np.ndarray) -> np.ndarray:
+                za = np.exp(-1j * 2 * math.pi * fa[..., None] / fs * np.arange(1, a.size + 1))
+                return sw2 / fs / np.abs(1 - za @ a) ** 2
+
+            add("gyro_ar", held_at_output(s_ar, fs))
         if nz.white_floor_std_dps > 0:
-            add("gyro_white", (nz.white_floor_std_dps * _DEG) ** 2 / nz.sample_hz * held)
-    out: dict[str, np.ndarray] = {}
-    for name, s2 in comps.items():
-        s_o = np.sum(s2 * lp, axis=0)  # two-sided at the gyro output rate
-        if fo > fc:
-            d2 = _ratio(fo, fc)
-            # a second alias sum over f + i fc; recompute at those frequencies
-            s_o = sum(_at(cfg, name, fp, fo, f + i * fc, physics=True) for i in range(d2))
-        elif fo < fc:
+            s2 = (nz.white_floor_std_dps * _DEG) ** 2 / fs
+            add("gyro_white", held_at_output(lambda fa: np.full_like(fa, s2), fs))
+    if cfg.bandwidth_hz is not None:
+        bb, aa = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, fo, "zoh")
+        lp = np.abs(np.polyval(bb[::-1], zinv) / np.polyval(aa[::-1], zinv)) ** 2
+        comps = {name: s2 * lp for name, s2 in comps.items()}
+    return comps
+
+
+def gyro_noise_psd(gyro: GyroConfig, physics_hz: float, control_hz: float, f: np.ndarray) -> dict[str, np.ndarray]:
+    """One-sided PSD of each component of the gyro error at the control ticks, (rad/s)²/Hz.
+
+    Keys are those of :data:`SOURCES` that the gyro has (``gyro_white`` includes the AR
+    model's white floor; ``quantization`` is ``q^2/12`` white).  The sequence is the one
+    :func:`models.gyro_signal.gyro_error` returns, less its constant bias and its start-up
+    calibration (a constant); see the module docstring for the steps.  ``physics_hz`` is
+    only checked (the output rate divides it): the record does not depend on it.
+    """
+    cfg = resolve_gyro(gyro)
+    fp, fc = float(physics_hz), float(control_hz)
+    fo = float(cfg.output_hz or fc)
+    _ratio(fp, fo)
+    f = np.asarray(f, float)
+    if fo > fc:  # the ticks read every d-th output sample: alias sum over f + i fc
+        d = _ratio(fo, fc)
+        parts = [_output_psd(cfg, fo, f + i * fc) for i in range(d)]
+        s_o = {name: sum(p[name] for p in parts) for name in parts[0]}
+    else:
+        s_o = _output_psd(cfg, fo, f)
+        if fo < fc:  # each output sample held for hh ticks
             hh = _ratio(fc, fo)
-            s_o = s_o * dirichlet2(2 * math.pi * f / fc, hh) / hh**2
-        out[name] = 2.0 * s_o
+            s_o = {name: s2 * dirichlet2(2 * math.pi * f / fc, hh) / hh**2 for name, s2 in s_o.items()}
+    out = {name: 2.0 * s2 for name, s2 in s_o.items()}
     if cfg.quantization_dps > 0:
         q = cfg.quantization_dps * _DEG
         out["quantization"] = np.full(f.shape, 2.0 * q * q / 12.0 / fc)
     return out
-
-
-def _at(cfg: GyroConfig, name: str, fp: float, fo: float, f: np.ndarray, physics: bool) -> np.ndarray:
-    """Two-sided spectrum of component ``name`` at the gyro output rate ``fo``, at ``f``."""
-    tmp = cfg.model_copy(update={"output_hz": fo, "quantization_dps": 0.0})
-    return 0.5 * gyro_noise_psd(tmp, fp, fo, f)[name]
 
 
 # ---------------------------------------------------------------------- base spectra

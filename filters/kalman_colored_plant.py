@@ -99,8 +99,9 @@ def params_from_plant(
     * plant: each axis's ``AxisPlant``/``MotorParams`` and the amplifier mode;
     * gyro AR noise (``model: ar``, defined at the loop rate): AR states and ``R`` = floor^2;
     * IEEE noise: ``R`` = the per-sample variance of the white noise as the loop samples it
-      (``ND^2 fp / 2`` at the physics rate ``fp``, or ``ND^2 pi fn / (4 zeta)`` through the
-      gyro's low-pass), plus ``q^2 / 12``; the bias instability as one Gauss-Markov process
+      (``ND^2 fo / 2`` at the gyro output rate ``fo``, ``ND^2 / (2 h)`` held for
+      ``white_hold_s = h``, at most ``ND^2 pi fn / (4 zeta)`` through the gyro's low-pass;
+      ``models.gyro_signal.gyro_error``), plus ``q^2 / 12``; the bias instability as one Gauss-Markov process
       (:func:`gauss_markov_for_bias_instability`, ``gm_tau_s``); the rate random walk K as
       the bias random walk;
     * the gyro's biquad at the loop rate;
@@ -137,11 +138,11 @@ def params_from_plant(
         )
     else:
         nd = nz.noise_density_dps_rthz
+        fo = float(getattr(gyro, "output_hz", None) or (sig.output_hz if sig is not None else None) or sample_hz)
+        hold = getattr(gyro, "white_hold_s", None)
+        var = nd * nd / (2.0 * hold) if hold else nd * nd * fo / 2.0  # at the gyro output
         if gyro.bandwidth_hz is not None:
-            var = nd * nd * math.pi * gyro.bandwidth_hz / (4.0 * gyro.bandwidth_damping)
-            var = min(var, nd * nd * plant.physics_hz / 2.0)
-        else:
-            var = nd * nd * plant.physics_hz / 2.0
+            var = min(var, nd * nd * math.pi * gyro.bandwidth_hz / (4.0 * gyro.bandwidth_damping))
         white = math.sqrt(var + q_lsb**2 / 12.0)
         if nz.bias_instability_dph > 0:
             kw.update(

@@ -87,8 +87,8 @@ class ARNoise(StrictModel):
     """Gyro noise as an AR(p) intrinsic process plus a white measurement floor (seed section 3).
 
     The AR process and its floor describe a record sampled at ``sample_hz`` (the seed's
-    250 Hz zero-rate record): both are generated at ``sample_hz`` and held (zero-order hold)
-    to the physics rate, as a sensor that updates at ``sample_hz``.
+    250 Hz zero-rate record): both are generated at ``sample_hz`` and held (zero-order hold),
+    as a sensor that updates at ``sample_hz``, and read at the gyro output instants.
     """
 
     model: Literal["ar"] = Field(description="Selects the AR(p) description (seed eq. 14).")
@@ -104,7 +104,7 @@ class ARNoise(StrictModel):
     sample_hz: Pos = Field(
         description=(
             "Rate the AR model is defined at, Hz; must divide the physics rate (the process "
-            "is held between its samples)."
+            "is held between its samples and read at the gyro output instants)."
         )
     )
     white_floor_std_dps: NonNeg = Field(
@@ -157,8 +157,9 @@ class GyroConfig(StrictModel):
     bandwidth_hz: Pos | None = Field(
         None,
         description=(
-            "Natural frequency of the gyro's second-order low-pass, Hz; below physics_hz / 2 (the noise "
-            "is generated at the physics rate). None = no filter."
+            "Natural frequency of the gyro's second-order low-pass, Hz; below physics_hz / 2. The "
+            "noise passes it ZOH-discretised at the gyro output rate (it is generated there). "
+            "None = no filter."
         ),
     )
     bandwidth_damping: float = Field(
@@ -206,7 +207,8 @@ class GyroConfig(StrictModel):
             "Hold the white noise piecewise constant for this long, s (as Simulink's "
             "band-limited white noise block with noise power ND^2/2); the held value has "
             "variance ND^2/(2*white_hold_s). Must be a whole number of physics steps; IEEE "
-            "noise only. None = white at the physics rate."
+            "noise only. None = white at the gyro output: samples of variance ND^2*output_hz/2 "
+            "(density ND up to the output's Nyquist frequency, whatever the physics rate)."
         ),
     )
     quantization_dps: NonNeg = Field(

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 from scipy import signal
@@ -44,6 +45,8 @@ __all__ = [
     "gyro_signal",
     "apply_output",
     "gyro_error",
+    "flicker_hold",
+    "warmup_samples",
 ]
 
 _DEG = math.pi / 180.0
@@ -161,24 +164,49 @@ def _integer_multiple(a: float, b: float, what: str) -> None:
     _ratio(big, small, what)
 
 
+def _fraction(x: float, what: str) -> Fraction:
+    """``x`` as an exact ratio of small integers (a ratio of two rates of the grids)."""
+    fr = Fraction(x).limit_denominator(1_000_000)
+    if fr <= 0 or abs(float(fr) - x) > _TOL * max(1.0, x):
+        raise ValueError(f"{what}: {x:g} is not a ratio of whole numbers")
+    return fr
+
+
 #: Rate (at most) at which the bias-instability bank is generated, Hz.
 FLICKER_RATE_HZ = 1000.0
 
 
-def _flicker_hold(physics_hz: float) -> int:
-    """Physics steps per flicker sample: the largest integer divisor of ``physics_hz``
-    giving a rate of at least :data:`FLICKER_RATE_HZ` (1 when the physics is slower)."""
-    for hold in range(max(1, int(physics_hz // FLICKER_RATE_HZ)), 0, -1):
-        if abs(physics_hz / hold - round(physics_hz / hold)) < 1e-9:
+def flicker_hold(output_hz: float) -> int:
+    """Output samples per flicker sample: the largest integer divisor of ``output_hz``
+    giving a rate of at least :data:`FLICKER_RATE_HZ` (1 when the output is slower)."""
+    for hold in range(max(1, int(output_hz // FLICKER_RATE_HZ)), 0, -1):
+        if abs(output_hz / hold - round(output_hz / hold)) < 1e-9:
             return hold
     return 1
 
 
-def _physics_noise(cfg: GyroConfig, seed: int, axis: str, n_neg: int, n_pos: int, physics_hz: float) -> np.ndarray:
-    """Sum of the random components at the physics rate, rad/s, samples -n_neg..n_pos-1."""
+def _block_index(n_neg: int, n_pos: int, per_sample: Fraction) -> np.ndarray:
+    """Block of each output sample ``m = -n_neg ... n_pos - 1`` for blocks at
+    ``per_sample`` blocks per output sample, aligned to ``t = 0``: ``floor(m * per_sample)``
+    (exact, in integers)."""
+    m = np.arange(-n_neg, n_pos, dtype=np.int64)
+    return (m * per_sample.numerator) // per_sample.denominator
+
+
+def _held_blocks(fwd: np.random.Generator, bwd: np.random.Generator, b: np.ndarray, std: float) -> np.ndarray:
+    """Independent N(0, std^2) values of the blocks ``b`` (block ``i >= 0`` the ``i``-th draw of
+    ``fwd``, block ``-i`` the ``i``-th draw of ``bwd``: as :func:`models.noise.held`)."""
+    lo, hi = min(int(b[0]), 0), max(int(b[-1]), -1)
+    vals = np.concatenate((bwd.standard_normal(-lo)[::-1], fwd.standard_normal(hi + 1)))
+    return vals[b - lo] * std
+
+
+def _output_noise(cfg: GyroConfig, seed: int, axis: str, n_neg: int, n_pos: int, fo: float) -> np.ndarray:
+    """Sum of the random components at the gyro output instants ``m / fo``, rad/s,
+    samples ``m = -n_neg ... n_pos - 1`` (:func:`gyro_error`, Notes, step 1)."""
     out = np.zeros(n_neg + n_pos)
     nz = cfg.noise
-    dt = 1.0 / physics_hz
+    dt = 1.0 / fo
 
     def s(part: str, suffix: str = "") -> np.random.Generator:
         return stream(seed, f"gyro.{part}.{axis}{suffix}")
@@ -187,30 +215,17 @@ def _physics_noise(cfg: GyroConfig, seed: int, axis: str, n_neg: int, n_pos: int
         nd = nz.noise_density_dps_rthz * _DEG
         if nd > 0.0:
             if cfg.white_hold_s is None:
-                out += noise.white(
-                    s("white"),
-                    s("white", ".before"),
-                    n_neg,
-                    n_pos,
-                    nd * math.sqrt(physics_hz / 2.0),
-                )
+                out += noise.white(s("white"), s("white", ".before"), n_neg, n_pos, nd * math.sqrt(fo / 2.0))
             else:
-                hold = _ratio(cfg.white_hold_s, dt, "white_hold_s / physics step")
-                out += noise.held(
-                    s("white"),
-                    s("white", ".before"),
-                    n_neg,
-                    n_pos,
-                    nd / math.sqrt(2.0 * cfg.white_hold_s),
-                    hold,
-                )
+                per = _fraction(1.0 / (cfg.white_hold_s * fo), "output period / white_hold_s")
+                b = _block_index(n_neg, n_pos, per)
+                out += _held_blocks(s("white"), s("white", ".before"), b, nd / math.sqrt(2.0 * cfg.white_hold_s))
         b = nz.bias_instability_dph * _DPH
         if b > 0.0:
-            # The flicker bank's corners stop at 10 Hz: it is generated at (about) 1 kHz and
-            # held to the physics rate, which changes its PSD only near 500 Hz and above,
-            # where the bank is 1e-4 of its 1 Hz level and white noise dominates any gyro
-            # (the physics-rate bank cost ~1 us per physics step, more than the loop itself).
-            hold = _flicker_hold(physics_hz)
+            # The flicker bank's corners stop at 10 Hz: above 1 kHz output it is generated at
+            # (about) 1 kHz and held, which changes its PSD only near 500 Hz and above, where
+            # the bank is 1e-4 of its 1 Hz level and white noise dominates any gyro.
+            hold = flicker_hold(fo)
             nb_neg, nb_pos = noise.blocks(n_neg, n_pos, hold)
             x = noise.flicker(
                 b,
@@ -225,35 +240,24 @@ def _physics_noise(cfg: GyroConfig, seed: int, axis: str, n_neg: int, n_pos: int
         k = nz.rate_random_walk_dph_rth * _RRW
         if k > 0.0:
             out += noise.random_walk(
-                s("rate_random_walk"),
-                s("rate_random_walk", ".before"),
-                n_neg,
-                n_pos,
-                k * math.sqrt(dt),
+                s("rate_random_walk"), s("rate_random_walk", ".before"), n_neg, n_pos, k * math.sqrt(dt)
             )
     elif isinstance(nz, ARNoise):
-        hold = _ratio(physics_hz, nz.sample_hz, "physics_hz / noise.sample_hz")
-        nb_neg, nb_pos = noise.blocks(n_neg, n_pos, hold)
+        b = _block_index(n_neg, n_pos, _fraction(nz.sample_hz / fo, "noise.sample_hz / output rate"))
         if nz.driving_std_dps > 0.0:
+            lo, hi = min(int(b[0]), 0), max(int(b[-1]), -1)
             x = noise.ar_process(
                 nz.coefficients,
                 nz.driving_std_dps * _DEG,
                 s("ar", ".init"),
                 s("ar"),
                 s("ar", ".before"),
-                nb_neg,
-                nb_pos,
+                -lo,
+                hi + 1,
             )
-            out += noise.zoh(x, nb_neg, hold, n_neg, n_pos)
+            out += x[b - lo]
         if nz.white_floor_std_dps > 0.0:
-            out += noise.held(
-                s("ar_floor"),
-                s("ar_floor", ".before"),
-                n_neg,
-                n_pos,
-                nz.white_floor_std_dps * _DEG,
-                hold,
-            )
+            out += _held_blocks(s("ar_floor"), s("ar_floor", ".before"), b, nz.white_floor_std_dps * _DEG)
     return out
 
 
@@ -293,36 +297,41 @@ def gyro_error(
     ValueError
         ``output_hz`` not dividing ``physics_hz``; ``output_hz`` and ``control_hz`` not
         integer multiples one of the other; ``white_hold_s`` not a whole number of physics
-        steps; ``noise.sample_hz`` not dividing ``physics_hz``.
+        steps; ``noise.sample_hz`` not dividing ``physics_hz`` (the scenario's rules,
+        docs/conventions.md §5: the record itself does not depend on ``physics_hz``).
 
     Notes
     -----
-    Sampling semantics, in order:
+    Sampling semantics, in order (docs/conventions.md §3):
 
-    1. Noise is generated at the physics rate on a grid anchored at ``t = 0`` (sample ``j``
-       holds over ``[j, j + 1) / physics_hz``), including the history before ``t = 0`` that
-       latency, start-up calibration and the low-pass warm-up need.  Components:
+    1. Every random component is generated **on the gyro output grid**, sample ``m`` at
+       ``t = m / output_hz`` (``output_hz`` defaults to the control rate, i.e. the tick
+       grid), anchored at ``t = 0``, including the history before ``t = 0`` that
+       latency, start-up calibration and the low-pass warm-up need.  Nothing depends on
+       ``physics_hz``: a run at 4 kHz and one at 16 kHz physics see the same record for
+       the same seed, bit for bit.  Components:
 
-       * white rate noise of one-sided density ND: per-sample standard deviation
-         ``ND * sqrt(physics_hz / 2)``, because a white sequence at ``fs`` has two-sided
-         PSD ``sigma^2 / fs`` and that must be ``ND^2 / 2``.  It is the standard deviation
-         one observes only when nothing band-limits the noise below ``fs / 2``.  With
+       * white rate noise of one-sided density ND: independent output samples of
+         variance ``ND^2 * output_hz / 2``, i.e. two-sided PSD ``ND^2 / 2`` up to the
+         output Nyquist frequency: ND is the density *at the output* (a sensor whose
+         decimation filter removes the band above ``output_hz / 2``).  With
          ``white_hold_s = h``: values of variance ``ND^2 / (2 h)`` held for ``h``
-         (Simulink's band-limited white noise block with noise power ``ND^2 / 2``);
+         (Simulink's band-limited white noise block with noise power ``ND^2 / 2``),
+         blocks aligned to ``t = 0``, read at the output instants;
        * bias instability B (IEEE Std 952): a bank of first-order Gauss-Markov processes,
-         two corners per decade from 1e-6 Hz to 10 Hz (:func:`models.noise.flicker`),
-         Allan floor ``0.664 B`` for 0.3 s <= tau <= 1e4 s; costs about 25 ns per physics
-         sample per corner (15 corners);
-       * rate random walk K (IEEE Std 952): integrated white noise, zero at ``t = 0``,
-         Allan deviation ``K sqrt(tau / 3)``;
+         two corners per decade from 1e-6 Hz to 10 Hz (:func:`models.noise.flicker`,
+         exact discretisation), generated at the output rate (at about 1 kHz and held
+         when the output is faster), Allan floor ``0.664 B`` for 0.3 s <= tau <= 1e4 s;
+       * rate random walk K (IEEE Std 952): the continuous walk sampled at the output
+         instants (steps of variance ``K^2 / output_hz``), zero at ``t = 0``;
        * or the AR(p) intrinsic noise of seed eq. 14 plus its white measurement floor
-         (seed section 3), generated at ``noise.sample_hz`` and zero-order held to the
-         physics rate (a sensor updating at ``sample_hz``).
+         (seed section 3), generated at ``noise.sample_hz`` and zero-order held: output
+         sample ``m`` reads AR sample ``floor(m * sample_hz / output_hz)``.
 
-    2. The sum passes through the second-order low-pass ``bandwidth_hz`` (zero-order-hold
-       discretisation at the physics rate, exact for held samples; ``scipy.signal.lfilter``).
-    3. Gyro sample ``m`` is the filtered value at ``t = m / output_hz``; the constant bias
-       is added to it.
+    2. The sum passes through the second-order low-pass ``bandwidth_hz``, zero-order-hold
+       discretised at the output rate (``scipy.signal.lfilter``): unit gain at DC, so ND
+       stays the low-frequency density of the output.
+    3. The constant bias is added to every output sample.
     4. Start-up calibration: the mean of the ``round(startup_calibration_s * output_hz)``
        samples just before ``t = 0`` (``m = -n_cal ... -1``; a still period, zero true
        rate; before quantisation) is subtracted from every sample.
@@ -340,8 +349,12 @@ def gyro_error(
     fp, fc = float(physics_hz), float(control_hz)
     fo = float(cfg.output_hz or fc)
     _ratio(fp, fc, "physics_hz / control_hz")
-    dec = _ratio(fp, fo, "physics_hz / output_hz")
+    _ratio(fp, fo, "physics_hz / output_hz")
     _integer_multiple(fo, fc, "output_hz and control_hz must be integer multiples")
+    if cfg.white_hold_s is not None and isinstance(cfg.noise, IEEENoise):
+        _ratio(cfg.white_hold_s, 1.0 / fp, "white_hold_s / physics step")
+    if isinstance(cfg.noise, ARNoise):
+        _ratio(fp, cfg.noise.sample_hz, "physics_hz / noise.sample_hz")
     n_runs = len(seeds)
     out = np.zeros((n_ticks, n_runs, 2))
     if n_ticks == 0 or n_runs == 0:
@@ -357,23 +370,30 @@ def gyro_error(
     lp = None
     n_warm = 0
     if cfg.bandwidth_hz is not None:
-        b, a = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, fp, "zoh")
-        lp = (b, a)
-        wn, z = 2.0 * math.pi * cfg.bandwidth_hz, cfg.bandwidth_damping
-        decay = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
-        n_warm = math.ceil(40.0 / decay * fp)
-    j_lo, j_hi = m_lo * dec - n_warm, m_hi * dec
-    n_neg, n_pos = max(-j_lo, 0), max(j_hi + 1, 0)
-    j_samples = np.arange(m_lo, m_hi + 1) * dec + n_neg
+        lp = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, fo, "zoh")
+        n_warm = warmup_samples(cfg.bandwidth_hz, cfg.bandwidth_damping, fo)
+    n_neg, n_pos = max(n_warm - m_lo, 0), max(m_hi + 1, 0)
+    i_samples = np.arange(m_lo, m_hi + 1) + n_neg
     bias = np.asarray(cfg.bias_dps) * _DEG
 
     for r, seed in enumerate(seeds):
         for ax, axis in enumerate(AXES):
-            e = _physics_noise(cfg, int(seed), axis, n_neg, n_pos, fp)
+            e = _output_noise(cfg, int(seed), axis, n_neg, n_pos, fo)
             if lp is not None:
                 e = signal.lfilter(lp[0], lp[1], e)
-            g = e[j_samples] + bias[ax]
+            g = e[i_samples] + bias[ax]
             if n_cal:
                 g -= g[-n_cal - m_lo : -m_lo].mean()
             out[:, r, ax] = g[m_tick - m_lo]
     return out
+
+
+def warmup_samples(bandwidth_hz: float | None, damping: float, output_hz: float) -> int:
+    """Output samples of the low-pass warm-up before the first needed sample: 40 time
+    constants of its slowest pole (``zeta wn``, or ``wn (zeta - sqrt(zeta^2 - 1))`` when
+    overdamped); 0 without a low-pass."""
+    if bandwidth_hz is None:
+        return 0
+    wn, z = 2.0 * math.pi * bandwidth_hz, damping
+    decay = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
+    return math.ceil(40.0 / decay * output_hz)

@@ -52,7 +52,7 @@ MEMORY_FRACTION = 0.8
 _FIXED = 128 * 2**20  # the prediction's grids, MuJoCo's batch, the kernel's buffers
 _PER_RUN_TICK = 8 * (2 + 6 + 12 + 64)  # gyro error, base motion (+ its synthesis), metrics' work arrays
 _PER_TICK = 16 + 1024  # the command; the recorded run's trace and its rerun columns (if recording)
-_PER_NOISE_SAMPLE = 128  # the gyro error's synthesis at the physics rate (one run and axis at a time)
+_PER_NOISE_SAMPLE = 128  # the gyro error's synthesis per output sample (one run and axis at a time)
 _RRD_PER_TICK = 640  # recording.rrd of one run on disk (measured 350-520 B per tick)
 
 
@@ -108,37 +108,35 @@ def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
 
     Today every tick is held: the record ``(ticks, runs, columns)``, the gyro error and the
     base motion per run, the metrics' work arrays, the recorded run's trace; the gyro error
-    is synthesised at the physics rate over the run, its start-up calibration and its
-    latency, one run and axis at a time.
+    is synthesised at the gyro output rate over the run, its start-up calibration and its
+    latency, one run and axis at a time (``models.gyro_signal.gyro_error``).
     """
     from sim.core.resolve import N_SENSOR
 
     scn = built.scenario
     n = int(scn.n_ticks)
-    n_sub = int(scn.n_sub)
     fc = float(scn.control_hz)
     cols = built.layout.n_rec_base + (N_SENSOR if full_record else 0)
     per_tick = _PER_TICK if scn.output.recording else 16
     run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols))
-    noise = n * n_sub * _PER_NOISE_SAMPLE  # the run's ticks at the physics rate
-    cal = math.ceil(built.gyro.startup_calibration_s * fc) * n_sub * _PER_NOISE_SAMPLE
-    lat = math.ceil(built.gyro.latency_s * fc) * n_sub * _PER_NOISE_SAMPLE
-    warm = warmup_samples(built.gyro, float(scn.physics_hz)) * _PER_NOISE_SAMPLE
-    parts = {"duration_s": run_part, "physics_hz": noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
-    if parts["physics_hz"] < parts["duration_s"]:  # the run's length drives both: name it
+    fo = float(built.gyro.output_hz or fc)
+    noise = math.ceil(n * fo / fc) * _PER_NOISE_SAMPLE  # the run's output samples
+    cal = math.ceil(built.gyro.startup_calibration_s * fo) * _PER_NOISE_SAMPLE
+    lat = math.ceil(built.gyro.latency_s * fo) * _PER_NOISE_SAMPLE
+    warm = warmup_samples(built.gyro, fo) * _PER_NOISE_SAMPLE
+    parts = {"duration_s": run_part, "gyro.output_hz": noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
+    if parts["gyro.output_hz"] < parts["duration_s"]:  # the run's length drives both: name it
         parts = {"duration_s": run_part + noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
     parts["gyro.bandwidth_hz"] = warm
     return MemoryEstimate(_FIXED + sum(parts.values()), parts, n, n_runs)
 
 
-def warmup_samples(gyro, physics_hz: float) -> int:
-    """Physics samples of the gyro low-pass's warm-up before t = 0 (40 time constants of its
+def warmup_samples(gyro, output_hz: float) -> int:
+    """Output samples of the gyro low-pass's warm-up before t = 0 (40 time constants of its
     slowest pole, as :func:`models.gyro_signal.gyro_error` synthesises them); 0 without one."""
-    if gyro.bandwidth_hz is None:
-        return 0
-    wn, z = 2.0 * math.pi * gyro.bandwidth_hz, gyro.bandwidth_damping
-    decay = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
-    return math.ceil(40.0 / decay * physics_hz)
+    from models.gyro_signal import warmup_samples as _warm
+
+    return _warm(gyro.bandwidth_hz, gyro.bandwidth_damping, output_hz)
 
 
 def check_run(built, n_runs: int, full_record: bool, available: int | None = None) -> MemoryEstimate:

@@ -101,10 +101,11 @@ def _closed_forms(res: SimResult, out: dict[str, dict[str, float]]) -> None:
             hold = int(round(g.white_hold_s * scn.control_hz))
             var = nd**2 / (2 * g.white_hold_s)
         else:
-            # white at the physics rate, sampled unfiltered at the gyro rate (aliased
-            # whole band), held for control_hz / gyro_hz ticks when the gyro is slower
+            # white at the gyro output, density ND up to its Nyquist (variance
+            # ND^2 gyro_hz / 2, models.gyro_signal.gyro_error), held for
+            # control_hz / gyro_hz ticks when the gyro is slower
             hold = max(1, int(round(scn.control_hz / gyro_hz)))
-            var = nd**2 * scn.physics_hz / 2
+            var = nd**2 * gyro_hz / 2
         ratio = loop.noise_gain_held(hold) if hold > 1 else loop.noise_gain_white()
         out[axis]["rate_noise_ratio"] = ratio
         out[axis]["gyro_noise_var_dps2"] = var

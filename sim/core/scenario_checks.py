@@ -16,7 +16,8 @@ key, the value, the limit and why (the CLI prints it as one line, exit code 2):
 * **periodic inputs** against the Nyquist frequency of the rate they are evaluated at:
   command sines, base-rate and vibration sines and the start of a PSD table at the control
   rate (they are commands of the control ticks); the gyro's bandwidth at the physics rate
-  (its noise is generated there); a structural mode below ``physics_hz / pi`` (its stiffness
+  (the plant's motion it measures is resolved only below that; its noise is generated on
+  the gyro output grid, ``models.gyro_signal.gyro_error``); a structural mode below ``physics_hz / pi`` (its stiffness
   is integrated explicitly: beyond that the integration is unstable);
 * **the rate command**: each step and sine starts within the run (else it never acts), and
   its peak on each axis stays within the gyro's range and ``metrics.divergence_rate_dps``
@@ -196,8 +197,8 @@ def _check_periodic(scn: Scenario, gyro: GyroConfig) -> None:
         _refuse(
             "gyro.bandwidth_hz",
             f"{_s(gyro.bandwidth_hz)} Hz{_preset(scn, 'bandwidth_hz')} is not below half the physics rate "
-            f"({_s(fp / 2.0)} Hz): the gyro noise is generated at physics_hz, so the band above that would be "
-            "missing; raise physics_hz above twice the bandwidth",
+            f"({_s(fp / 2.0)} Hz): the plant's motion the gyro measures is resolved only below that; raise "
+            "physics_hz above twice the bandwidth",
         )
     sm = scn.gimbal.structural_mode
     if sm is not None and sm.frequency_hz >= fp / math.pi:
