@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/python -m models.winding  # the exact-winding callback (needs a C compiler; docs/integration.md)
 	touch $(STAMP)
 
 # the quickstart as a comparison of denoisers in the loop (same seeds for all)

@@ -177,7 +177,10 @@ class AxisLoop:
         pe = plant_ss_ext(plant or self.plant, self.motor, self.amplifier, coupling).select(inputs)
         if physics_hz is None:
             return discrete_plant_ext(pe, self.t, self.latency_s)
-        return discrete_plant_mujoco(pe, self.t, self.latency_s, physics_hz)
+        pl, mo = plant or self.plant, self.motor
+        l0 = mo.k**2 / (mo.resistance_ohm * (pl.motor_side_kgm2 if pl.has_mode else pl.inertia_kgm2))
+        l0 = l0 if self.amplifier == "voltage" and mo.inductance_h <= 0 else 0.0
+        return discrete_plant_mujoco(pe, self.t, self.latency_s, physics_hz, l0)
 
     def system(
         self,

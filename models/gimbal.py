@@ -256,8 +256,11 @@ def build_mjcf(
     physics_hz
         Physics rate; the timestep is ``1/physics_hz``.
     amplifier_mode
-        ``"voltage"``: the dcmotor's control is its terminal voltage (a PWM amplifier),
-        limited to ``±supply_v``.  ``"current"``: a current-mode amplifier, modelled as
+        ``"voltage"``: the motor's control is its terminal voltage (a PWM amplifier),
+        limited to ``±supply_v``; the winding current is integrated exactly per physics
+        step (:mod:`models.winding`: a user actuator whose dynamics are a C callback,
+        the same ``K = sqrt(Kt Ke)``, back-EMF and supply clamp as MuJoCo's dcmotor).
+        ``"current"``: a current-mode amplifier, modelled as
         the dcmotor's torque feed-forward input (``input="ff"``), whose on-board driver
         applies ``v = (R/K) tau + K omega``, clamped to ``supply_v``; the current loop is
         taken as ideal (no inductance), its command limited to ``current_limit_a``.
@@ -317,12 +320,19 @@ def build_mjcf(
     )
     yoke = drive("azimuth", "0 0 1", "yoke", yoke_inertial, payload)
 
-    if amplifier_mode == "voltage":
+    if amplifier_mode == "voltage":  # the winding integrated exactly per step (models.winding)
+        from models.winding import actuator_xml
+
         act = [
-            f'<dcmotor name="motor_{a}" joint="{a}" resistance="{motors[a].resistance_ohm:.12g}" '
-            f'motorconst="{motors[a].torque_constant_nm_per_a:.12g} {motors[a].back_emf_v_s_per_rad:.12g}" '
-            f'inductance="{motors[a].inductance_h:.12g} 0" ctrllimited="true" '
-            f'ctrlrange="{-supply_v:.12g} {supply_v:.12g}"/>'
+            actuator_xml(
+                f"motor_{a}",
+                a,
+                k=motors[a].k,
+                resistance_ohm=motors[a].resistance_ohm,
+                inductance_h=motors[a].inductance_h,
+                physics_hz=physics_hz,
+                supply_v=supply_v,
+            )
             for a in ("azimuth", "elevation")
         ]
     else:

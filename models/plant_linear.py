@@ -280,17 +280,23 @@ def discrete_plant_ext(p: PlantExt, t: float, latency_s: float) -> control.State
     return control.ss(aw, bw, cw, np.zeros((4, nv)), t, inputs=list(p.inputs), outputs=list(PLANT_OUTPUTS))
 
 
-def mujoco_step(p: PlantExt, h: float) -> tuple[np.ndarray, np.ndarray]:
+def mujoco_step(p: PlantExt, h: float, backemf_l0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """One physics step of the plant as MuJoCo integrates it: ``x+ = M x + N v``.
 
-    ``implicitfast`` with a ``dcmotor``: the current (the actuator's activation) by explicit
-    Euler, and the force computed from the *updated* current; then the velocities
-    semi-implicitly with every velocity-dependent force implicit (bearing and mode
-    damping, the base servos), then the positions with the new velocities.  Measured on
-    the seed loop, this matches a loop identified in the simulator within 0.2 dB and
-    0.6 deg up to 450 Hz where the exact ZOH of the continuous plant is off by 44 deg:
-    the updated current leads the exact one by about half a physics step.
+    ``implicitfast`` with the exact winding of :mod:`models.winding`: the force is ``K``
+    times the mean current over the step for the voltage held and the rate ramped
+    (eq. W1: ``ibar = q i + (1 - q) u0 - (K/R) g (w1 - w0)``, its ``w1`` part implicit),
+    the velocities semi-implicitly with every velocity-dependent force implicit (bearing
+    and mode damping, the base servos), the positions with the new velocities, and the end
+    current by eq. W2.  What remains between this and the exact ZOH of the continuous
+    plant (:func:`discrete_plant_ext`) is the mechanics' semi-implicit integration and the
+    rate ramp's approximation within a step: below 0.002 dB and 0.01 deg up to 40 Hz at
+    4 kHz (docs/integration.md).  A current amplifier has no winding state; a voltage
+    amplifier without inductance has the back-EMF damping ``backemf_l0 = K^2 / (R J1)`` in
+    ``p.a``, half of it implicit (the mean current at the mean rate, eq. W1 with ``g = 1/2``).
     """
+    from models.winding import ramp_coefficients
+
     names = list(p.names)
     n = len(names)
     iv = [i for i, nm in enumerate(names) if nm in ("w1", "w2") or nm.startswith("vel")]
@@ -298,18 +304,30 @@ def mujoco_step(p: PlantExt, h: float) -> tuple[np.ndarray, np.ndarray]:
     ip = [i for i in range(n) if i not in iv and i not in ia]
     a, b = p.a, p.b
     nv_in = b.shape[1]
+    w1 = names.index("w1") if "w1" in names else None
+    if ia:
+        ii = ia[0]
+        te = -1.0 / a[ii, ii]  # L / R
+        kr = te * a[ii, w1]  # -K / R
+        e, s, q, g, g2 = ramp_coefficients(1.0, te, h)  # x = h / te
 
     def step(x: np.ndarray, v: np.ndarray) -> np.ndarray:
         xn = x.copy()
+        damp = a[np.ix_(iv, iv)].copy()  # implicit velocity terms
+        xf = x.copy()  # the state the force is evaluated at
         if ia:
-            xn[ia] = x[ia] + h * (a[ia] @ x + b[ia] @ v)
-        # velocities: (I - h A_vv) v+ = v + h (A_v,others x_others(+) + B_v u)
-        oth = [i for i in range(n) if i not in iv]
-        xo = xn[oth]
-        rhs = x[iv] + h * (a[np.ix_(iv, oth)] @ xo + b[iv] @ v)
-        xn[iv] = np.linalg.solve(np.eye(len(iv)) - h * a[np.ix_(iv, iv)], rhs)
+            u0 = te * (a[ii] @ x - a[ii, ii] * x[ii] + b[ii] @ v)  # (V - K w0) / R
+            # W1 at w1 = w0, its w1 term -(K/R) g w1 implicit (the affine bias)
+            xf[ii] = q * x[ii] + (1 - q) * u0
+            damp[iv.index(w1), iv.index(w1)] += a[w1, ii] * g * kr
+        elif backemf_l0:  # no inductance: the mean current at the mean rate (W1, g = 1/2)
+            damp[iv.index(w1), iv.index(w1)] += 0.5 * backemf_l0
+        f = a[iv] @ xf + b[iv] @ v
+        xn[iv] = x[iv] + np.linalg.solve(np.eye(len(iv)) - h * damp, h * f)
         if ip:
             xn[ip] = x[ip] + h * (a[np.ix_(ip, iv)] @ xn[iv] + a[np.ix_(ip, ip)] @ x[ip] + b[ip] @ v)
+        if ia:
+            xn[ii] = e * x[ii] + s * u0 + kr * g2 * (xn[w1] - x[w1])  # W2
         return xn
 
     m = np.column_stack([step(col, np.zeros(nv_in)) for col in np.eye(n)]) if n else np.zeros((0, 0))
@@ -317,7 +335,9 @@ def mujoco_step(p: PlantExt, h: float) -> tuple[np.ndarray, np.ndarray]:
     return m, nn
 
 
-def discrete_plant_mujoco(p: PlantExt, t: float, latency_s: float, physics_hz: float) -> control.StateSpace:
+def discrete_plant_mujoco(
+    p: PlantExt, t: float, latency_s: float, physics_hz: float, backemf_l0: float = 0.0
+) -> control.StateSpace:
     """The plant of :func:`discrete_plant_ext` as the simulator integrates it.
 
     The same state, inputs and outputs, but the tick map is ``n_sub`` physics steps of
@@ -329,7 +349,7 @@ def discrete_plant_mujoco(p: PlantExt, t: float, latency_s: float, physics_hz: f
     n_sub = int(round(t / h))
     c, d, e = p.c, p.d, p.e
     n, nv = p.b.shape
-    m1, n1 = mujoco_step(p, h)
+    m1, n1 = mujoco_step(p, h, backemf_l0)
     # substep maps from [w_x, w_v]: x_j = Mj w_x + Sj w_v, j = 0..n_sub
     mj = [np.eye(n)]
     sj = [np.zeros((n, nv))]

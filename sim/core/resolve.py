@@ -43,11 +43,12 @@ from models.gimbal import SENSOR_LAYOUT, AxisPlant, MotorParams, axis_plants, bu
 from models.gyro import GyroConfig, resolve_gyro
 from models.gyro_signal import GyroSignal, gyro_signal
 from models.motor import resolve_motor
+from models.winding import WindingBuildError, ensure_installed
 from sim.core import kernel
 from sim.core.limits import check_latency
 from sim.core.scenario import Scenario
 
-__all__ = ["Resolved", "resolve", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
+__all__ = ["Resolved", "resolve", "ensure_winding", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
 
 SENSOR_OFFSETS: dict[str, int] = {}
 _o = 0
@@ -75,7 +76,8 @@ class Resolved:
 
     @cached_property
     def model(self) -> mujoco.MjModel:
-        """The compiled MuJoCo model (from :attr:`xml`)."""
+        """The compiled MuJoCo model (from :attr:`xml`); the winding callback installed."""
+        ensure_winding(self.file, self.xml)
         return mujoco.MjModel.from_xml_string(self.xml)
 
     @cached_property
@@ -139,6 +141,18 @@ def _motor_params(scn: Scenario, file: Path | None) -> tuple[dict[str, MotorPara
     return motors, peaks
 
 
+def ensure_winding(file: str | Path | None, xml: str) -> None:
+    """Install the exact winding callback (:func:`models.winding.ensure_installed`) before a
+    model with user actuator dynamics (``xml``) is compiled or stepped; its build failure is
+    a :class:`ScenarioError` (exit 2)."""
+    if 'dyntype="user"' not in xml:
+        return
+    try:
+        ensure_installed()
+    except WindingBuildError as exc:
+        raise ScenarioError(file, "motor.amplifier.mode", str(exc)) from None
+
+
 def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = True) -> Resolved:
     """Resolve presets, build the MJCF, design (or take) the gains, check the spec.
 
@@ -182,6 +196,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
             current_limit_a=cur_lim if amp.mode == "current" else None,
             gyro_latency_s=gyro.latency_s,
         )
+    ensure_winding(file, xml)
     try:
         model = mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:

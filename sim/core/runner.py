@@ -26,7 +26,7 @@ from models.gyro_signal import gyro_error
 from sim.core import kernel
 from sim.core.limits import check_run
 from sim.core.quiet import quiet_mujoco
-from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved
+from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved, ensure_winding
 from sim.core.scenario import Scenario
 from sim.core.trace import RunTrace
 
@@ -177,6 +177,7 @@ def _simulate(
     bm = base_motion(scn.disturbance, seeds, n_ticks, scn.control_hz, scen_dir, built.file)
     base = np.ascontiguousarray(np.concatenate([bm.velocity_m_s, bm.rate_rad_s], axis=2))
     cmd = command_array(scn)
+    ensure_winding(built.file, built.xml)  # mjcb_act_dyn is per process (a worker may not have resolved)
     m = built.model
     b = mjbatch.Batch(m, n, nthread=nthread or min(2, n), persistent=True)
     b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)

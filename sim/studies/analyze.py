@@ -288,8 +288,8 @@ def analyze(path: Path, sets: list[str], *, simulate_checks: bool = True) -> Ana
         )
     notes.append(
         "'model' samples the continuous plant exactly (ZOH, latency); 'as simulated' integrates it as MuJoCo "
-        f"does at {scn.physics_hz:g} Hz (explicit current, force from the updated current, semi-implicit "
-        "mechanics): the simulator's current leads by about half a physics step, which shows above ~50 Hz"
+        f"does at {scn.physics_hz:g} Hz (the winding exactly per step, models.winding; semi-implicit "
+        "mechanics): the two agree within a few thousandths of a dB below 40 Hz (docs/integration.md)"
     )
     return AnalyzeResult(
         scn.name,

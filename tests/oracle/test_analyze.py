@@ -114,11 +114,13 @@ def vehicle_analysis():
 def test_margins_and_bandwidth_match_identified_loop(path: str, sets: list[str], request) -> None:
     """Margins and bandwidth against a loop identified in the simulator.
 
-    The model as simulated (the plant integrated as MuJoCo does at physics_hz) within
-    1 dB and 5 deg everywhere; the model of the continuous plant within them for the loops
-    whose phase crossover lies low enough that the simulator's half-physics-step lead of
-    the motor current does not matter (not the seed loop: its gain margin is read at
-    ~85 Hz, where the lead moves it by 2.5 dB; docs/paper-notes.md §7).
+    The model of the continuous plant and the model as simulated (the plant integrated as
+    MuJoCo does at physics_hz) both: margins within 0.1 deg and 0.05 dB, the resonance peak
+    within 0.1 dB, crossover within 0.2 %, bandwidth within 0.5 % (measured at most 0.002
+    deg, 0.002 dB, 0.016 dB, 0.02 %, 0.17 %).  With the winding integrated exactly
+    (models.winding) the seed loop's gain margin, read at ~85 Hz, agrees too; with MuJoCo's
+    dcmotor its current led by half a physics step, moving it by 2.5 dB, and the bounds
+    were 5 deg, 1 dB, 1 dB, 3 %, 3 %.
     """
     res = (
         request.getfixturevalue("vehicle_analysis") if path.endswith("vehicle_vibration.yaml") else analyze(path, sets)
@@ -128,13 +130,13 @@ def test_margins_and_bandwidth_match_identified_loop(path: str, sets: list[str],
         idf = res.identified.figures[axis]
         sim = res.simulated[axis]
         print(axis, "model", r.as_dict(), "\n  as simulated", sim, "\n  identified", idf)
-        refs = [sim] + ([] if "paper_rate_noise" in path else [r.as_dict()])
+        refs = [sim, r.as_dict()]
         for ref in refs:
-            assert abs(idf["phase_margin_deg"] - ref["phase_margin_deg"]) <= 5.0
-            assert abs(idf["gain_margin_db"] - ref["gain_margin_db"]) <= 1.0
-            assert abs(idf["resonance_peak_db"] - ref["resonance_peak_db"]) <= 1.0
-            assert idf["crossover_hz"] == pytest.approx(ref["crossover_hz"], rel=0.03)
-            assert idf["bandwidth_hz"] == pytest.approx(ref["bandwidth_hz"], rel=0.03)
+            assert abs(idf["phase_margin_deg"] - ref["phase_margin_deg"]) <= 0.1
+            assert abs(idf["gain_margin_db"] - ref["gain_margin_db"]) <= 0.05
+            assert abs(idf["resonance_peak_db"] - ref["resonance_peak_db"]) <= 0.1
+            assert idf["crossover_hz"] == pytest.approx(ref["crossover_hz"], rel=0.002)
+            assert idf["bandwidth_hz"] == pytest.approx(ref["bandwidth_hz"], rel=0.005)
         assert abs(idf["phase_margin_deg"] - r.phase_margin_deg) <= 5.0
         # the identified open loop itself, around the crossover (a factor 3 either side)
         f = res.identified.f_hz[axis]

@@ -3,8 +3,9 @@ exercise every loop path) are those recorded on the commit the architecture work
 
 ``tests/data/golden/metrics.json`` was written by ``tests/data/golden/generate.py`` on commit
 b610b9c (2 seeds, 4 s, no recording); a commit that changes numbers on purpose re-records the
-cases it moves (``generate.py OUT --keep-unmoved``) and says in its message which and why:
-issue 10's gyro noise on the output grid (quickstart*, vehicle_vibration).  Bit for bit where possible; never more than 1e-9
+cases it moves (``generate.py OUT --keep-unmoved``) and says in its message which and why
+(issue 10: the gyro noise on the output grid, the exact winding).  Bit for bit where possible;
+never more than 1e-9
 relative (a re-built linear model may move the designed gains by ~1e-15, which Coulomb
 friction can amplify).
 """

@@ -1,8 +1,12 @@
 """The MuJoCo loop against the linear model of the loop (python-control).
 
 With friction, imbalance, structural mode and noise off, small rate commands: step
-overshoot within 3 % (percentage points of the final value), rise time within 3 % or one
-physics step, frequency response within 0.5 dB and 5 degrees at 1, 5, 10, 20 and 40 Hz.
+overshoot within 0.02 percentage points of the final value, rise time within 0.02 %, the
+50 % crossing within 2 us, frequency response within 0.01 dB and 0.05 degrees at 1, 5, 10,
+20 and 40 Hz.  Measured (4 kHz physics, the winding integrated exactly, models.winding):
+at most 2e-5, 2e-5, 0.1 us, 0.0012 dB, 0.008 deg; with MuJoCo's dcmotor (explicit current)
+they were 0.015, 1.1 %, 112 us, 0.20 dB, 2.9 deg (the bounds then: 3 %, 3 %, one physics
+step, 0.5 dB, 5 deg).
 The cases cover the voltage amplifier with inductance (the seed's loop), a gyro bandwidth
 filter with a cable spring (vehicle_vibration's drive), a current-mode amplifier, and gyro
 latency (MuJoCo's sensor delay against the model's fractional-delay output).
@@ -41,13 +45,12 @@ CASES = {
 @pytest.mark.parametrize("case", list(CASES))
 def test_step_matches_linear_model(case: str) -> None:
     path, sets = CASES[case]
-    for axis, (sim, lin, built) in step_pair(path, sets).items():
-        dt = 1.0 / built.scenario.physics_hz
-        assert abs(sim.overshoot - lin.overshoot) <= 0.03, (axis, sim, lin)
-        assert abs(sim.rise_s - lin.rise_s) <= max(0.03 * lin.rise_s, dt), (axis, sim, lin)
+    for axis, (sim, lin, _built) in step_pair(path, sets).items():
+        assert abs(sim.overshoot - lin.overshoot) <= 2e-4, (axis, sim, lin)
+        assert abs(sim.rise_s - lin.rise_s) <= 2e-4 * lin.rise_s, (axis, sim, lin)
         # no sampling offset between the loop and its model (a one-tick shift would be 1 ms;
-        # the integrator leads by about half a physics step)
-        assert abs(sim.t50_s - lin.t50_s) <= dt, (axis, sim, lin)
+        # the dcmotor's explicit current led by about half a physics step, 90-112 us)
+        assert abs(sim.t50_s - lin.t50_s) <= 2e-6, (axis, sim, lin)
 
 
 @pytest.mark.slow
@@ -57,5 +60,5 @@ def test_frequency_response_matches_linear_model(case: str) -> None:
     for axis, (h_sim, h_lin) in freq_pair(path, sets, FREQS).items():
         db = 20 * np.log10(np.abs(h_sim) / np.abs(h_lin))
         ph = np.degrees(np.angle(h_sim / h_lin))
-        assert np.all(np.abs(db) <= 0.5), (axis, db)
-        assert np.all(np.abs(ph) <= 5.0), (axis, ph)
+        assert np.all(np.abs(db) <= 0.01), (axis, db)
+        assert np.all(np.abs(ph) <= 0.05), (axis, ph)
