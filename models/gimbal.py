@@ -50,6 +50,14 @@ GimbalAxis = Literal["azimuth", "elevation"]
 #: Base joints in ctrl order: linear x, y, z then roll (x), pitch (y), yaw (z).
 BASE_JOINTS = ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw")
 
+#: Coulomb friction's soft constraint (MuJoCo ``solreffriction`` / ``solimpfriction``): a
+#: sticking joint's rate decays with this time constant, s (MuJoCo raises it to two physics
+#: steps below 2 kHz), and the constraint passes ``1 - FRICTION_IMPEDANCE`` of the applied
+#: torque while stuck.  MuJoCo's defaults (20 ms, 0.9: a 95/s damper leaking 10 %) made the
+#: metrics move with the physics rate by 5 % from 4 to 16 kHz (docs/integration.md).
+FRICTION_STICK_S = 0.001
+FRICTION_IMPEDANCE = 0.99
+
 #: Sensor data layout (name, size) in ``d.sensordata`` order.
 SENSOR_LAYOUT = (
     ("gyro", 3),  # the gyro's sensing element: payload rate (x, y, z), rad/s, latency applied
@@ -70,7 +78,11 @@ class AxisFriction(StrictModel):
     viscous_nms_per_rad: NonNeg = Field(
         0.002, description="Viscous bearing friction b, N·m·s/rad (MuJoCo joint damping)."
     )
-    coulomb_nm: NonNeg = Field(0.0, description="Coulomb bearing friction, N·m (MuJoCo joint frictionloss).")
+    coulomb_nm: NonNeg = Field(
+        0.0,
+        description="Coulomb bearing friction, N·m (MuJoCo joint frictionloss, near-ideal stiction: the "
+        "joint sticks within FRICTION_STICK_S = 1 ms and passes 1 % of the applied torque while stuck).",
+    )
 
 
 class StructuralMode(StrictModel):
@@ -280,12 +292,15 @@ def build_mjcf(
     mode = g.structural_mode
     el = g.elevation_deg
 
+    imp = f"{FRICTION_IMPEDANCE:g} {FRICTION_IMPEDANCE:g} 0.001 0.5 2"
+    stick = f' solreffriction="{FRICTION_STICK_S:.12g} 1" solimpfriction="{imp}"'
+
     def joint(name: str, axis: str, ax: str, mot: MotorParams | None) -> str:
         arm = mot.rotor_inertia_kgm2 if mot is not None else 0.0
         return (
             f'<joint name="{name}" type="hinge" axis="{ax}" damping="{fr[axis].viscous_nms_per_rad:.12g}" '
-            f'frictionloss="{fr[axis].coulomb_nm:.12g}" stiffness="{cable.get(axis, 0.0):.12g}" '
-            f'armature="{arm:.12g}"/>'
+            f'frictionloss="{fr[axis].coulomb_nm:.12g}"{stick if fr[axis].coulomb_nm > 0 else ""} '
+            f'stiffness="{cable.get(axis, 0.0):.12g}" armature="{arm:.12g}"/>'
         )
 
     def drive(axis: str, ax: str, load_body: str, load_inertial: str, inner: str) -> str:

@@ -85,3 +85,29 @@ def test_structural_mode_frequency_in_mujoco() -> None:
     i = np.argmin(np.abs(f - 140))
     assert f[i] == pytest.approx(140, rel=0.01)
     assert zeta[i] == pytest.approx(0.03, abs=0.005)
+
+
+@pytest.mark.parametrize("physics_hz", [2000, 8000])
+def test_coulomb_friction_sticks_and_slips(physics_hz: int) -> None:
+    """Coulomb friction as the scenario states it (models.gimbal.FRICTION_STICK_S): a torque
+    below it leaves the joint stuck -- its rate after 50 ms below 1e-3 of what the torque
+    would give a free joint (MuJoCo's default soft friction leaked 2 %); a torque of 3 times
+    it accelerates the joint at (tau - Fc) / J within 2 %, at either physics rate."""
+    qs = "scenarios/quickstart.yaml"
+    sets = ["gimbal.gravity=false", "gimbal.imbalance_m=[0,0,0]", "disturbance={}", f"physics_hz={physics_hz}"]
+    sets += ["gimbal.cable_stiffness_nm_per_rad={azimuth: 0, elevation: 0}"]
+    sets += ["gimbal.friction.elevation={viscous_nms_per_rad: 0, coulomb_nm: 0.01}"]
+    b = resolve(load_scenario(qs, sets), qs)
+    m = b.model
+    dof = m.joint("elevation").dofadr[0]
+    j = b.loops["elevation"].plant.inertia_kgm2
+    for tau, t_s in ((0.005, 0.05), (0.03, 0.002)):
+        d = mujoco.MjData(m)
+        d.qfrc_applied[dof] = tau
+        for _ in range(round(t_s * physics_hz)):
+            mujoco.mj_step(m, d)
+        w = d.qvel[dof]
+        if tau < 0.01:
+            assert abs(w) <= 1e-3 * tau / j * t_s, (w, tau / j * t_s)
+        else:
+            assert w == pytest.approx((tau - 0.01) / j * t_s, rel=0.02)
