@@ -25,7 +25,9 @@ batch at tick ``k``:
    the whole sensor row) is recorded; a run whose true rate exceeds the limit or whose
    feedback is not finite ends (status ``k``, zero motor commands);
 
-then the physics advances ``n_sub`` steps (``sim.core.runner``).
+then the physics advances ``n_sub`` steps (``sim.core.runner``).  Without a Python block the
+generated ``run`` loops over a chunk of ticks itself, calling the tick and then MuJoCo's
+``mjb_step`` through its C pointer (``sim.core.cbatch``): no Python between ticks.
 
 Frame signals (provided by the kernel, not by blocks): ``gyro_x/y/z`` (the delayed gyro
 sensor components), ``w_true`` (the true payload rate on the axis), ``n_gyro``
@@ -301,6 +303,20 @@ def generate(lay: Layout) -> str:
         src += ["        bad = False", "        for a in range(2):"]
         src += axis_body(pre, {}, "            ", True)
         src += finish_run("        ")
+        args = "sens, ctrl, P, S, gerr, cmd, base, iv, sig, rec, status" + arr_sig
+        src += [
+            "",
+            "",
+            "@nb.njit(cache=True)",
+            f"def run(k0, k1, step_fn, bptr, ids, nid, nsub, stage, {args}):",
+            "    k = k0",
+            "    while k < k1:",
+            f"        tick(k, {args})",
+            "        if step_fn(bptr, ids, nid, nsub, stage) != 0:",
+            "            return k, True",
+            "        k += 1",
+            "    return k, False",
+        ]
     else:
         src += ["@nb.njit(cache=True)", "def sense" + head, "    for r in range(sens.shape[0]):"]
         src += ["        if status[r] >= 0:", "            continue"]

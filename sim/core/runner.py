@@ -2,9 +2,12 @@
 
 The tick order is stated once, in ``sim.core.kernel`` (and ``docs/conventions.md`` §6):
 sample gyro -> denoise -> control law -> hold the drive -> advance physics.  The physics
-is a persistent ``mujoco.batch.Batch`` stepped ``n_sub`` substeps per tick with
-``stage=mjSTAGE_VEL``, so the sensor data read at tick ``k`` are current at ``t_k`` (not
-one substep old, as after a bare ``mj_step``).  A single run is a batch of one.
+is a persistent MuJoCo batch (``mjbatch.h``, through ``sim.core.cbatch``) stepped ``n_sub``
+substeps per tick with ``stage=mjSTAGE_VEL``, so the sensor data read at tick ``k`` are
+current at ``t_k`` (not one substep old, as after a bare ``mj_step``).  A single run is a
+batch of one.  Without a Python block the compiled ``run`` of the kernel steps a chunk of
+ticks, the batch included, with no Python between ticks; a Python denoiser is stepped from
+Python between the kernel's ``sense`` and ``actuate``.
 """
 
 from __future__ import annotations
@@ -16,7 +19,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
 from filters.base import Denoiser
 from models.base.axes import AXES
@@ -24,6 +26,7 @@ from models.base_motion import base_motion
 from models.gimbal import BASE_JOINTS
 from models.gyro_signal import gyro_error
 from sim.core import kernel
+from sim.core.cbatch import CBatch, SimulationError
 from sim.core.limits import check_run
 from sim.core.quiet import quiet_mujoco
 from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved, ensure_winding
@@ -179,12 +182,12 @@ def _simulate(
     cmd = command_array(scn)
     ensure_winding(built.file, built.xml)  # mjcb_act_dyn is per process (a worker may not have resolved)
     m = built.model
-    b = mjbatch.Batch(m, n, nthread=nthread or min(2, n), persistent=True)
-    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    b = CBatch(m, n, nthread=nthread or min(2, n))
+    b.reset(stage=int(mujoco.mjtStage.mjSTAGE_NONE))
     qvel = b.bind("qvel")
     for j, jn in enumerate(BASE_JOINTS):
         qvel[:, m.joint(jn).dofadr[0]] = base[0, :, j]
-    b.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
+    b.forward(stage=int(mujoco.mjtStage.mjSTAGE_VEL))
     sens = b.bind("sensordata")
     ctrl = b.bind("ctrl")
     p = lay.params(math.radians(scn.metrics.divergence_rate_dps))
@@ -206,14 +209,11 @@ def _simulate(
     reasons: dict[int, str] = {}
     stage = int(mujoco.mjtStage.mjSTAGE_VEL)
     n_sub = scn.n_sub
-    # the batch's own C entry point: Batch.step() adds ~1.8 us of Python argument checks
-    # per call; its failures are still reported through status/error() and raised below
-    step = b._b.step
     mod = kernel.kernels(lay)
     args = (sens, ctrl, p, s, gerr, cmd, base, iv, sig, rec, status, *arrays)
     py = lay.python_block
-    if py is None:
-        tick = kernel.compiled(mod.tick, 0, *args)
+    if py is None:  # the chunk loop, the batch's mjb_step included, compiled
+        run = kernel.compiled(mod.run, 0, 0, b.step_fn, b.ptr, 0, n, n_sub, stage, *args)
     else:
         den = denoiser if denoiser is not None else built.new_denoiser()
         den.reset(n, 2)
@@ -233,20 +233,19 @@ def _simulate(
         k0, k1 = k, min(n_ticks, k + chunk)
         try:
             if py is None:
-                while k < k1:
-                    tick(k, *args)
-                    if step(live, n_sub, stage):
-                        b._check(live, 1)
-                    k += 1
+                ids, nid = (0, n) if live is None else (live.ctypes.data, len(live))
+                k, failed = run(k, k1, b.step_fn, b.ptr, ids, nid, n_sub, stage, *args)
+                if failed:  # tick k's step: its failures are in status/error()
+                    b._check(live, 1)
             else:
                 while k < k1:
                     sense(k, *args)
                     sig[:, :, yf_col] = den.step(np.ascontiguousarray(sig[:, :, g_col]), u_view)
                     actuate(k, *args)
-                    if step(live, n_sub, stage):
+                    if b.step(live, n_sub, stage):
                         b._check(live, 1)
                     k += 1
-        except mjbatch.SimulationError as exc:
+        except SimulationError as exc:
             # the failed runs kept their state; every other run completed tick k's step,
             # so the loop goes on at k + 1 for them
             for i in (int(x) for x in exc.ids):
@@ -298,7 +297,7 @@ class _InstabilityWatch:
 
     _MAXVAL = 1e10
 
-    def __init__(self, b: mjbatch.Batch, control_hz: float, rec: np.ndarray, drive_col: int, base: np.ndarray) -> None:
+    def __init__(self, b: CBatch, control_hz: float, rec: np.ndarray, drive_col: int, base: np.ndarray) -> None:
         self._warn = b.warning
         self._time = b.bind("time")
         self._hz = float(control_hz)

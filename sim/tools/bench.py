@@ -3,7 +3,11 @@
 Both are timed in one process, one after the other, best of ``repeats``; the closed loop is
 the whole :func:`sim.core.runner.simulate` call (noise generation, base motion, the per-tick
 kernel, the batch stepping; recording off), the bare loop is
-``for _ in range(n): mujoco.mj_step(m, d)`` over the same model and number of steps.
+``for _ in range(n): mujoco.mj_step(m, d)`` over the same model and number of steps
+(``single_cost_ratio``: it guards the work per step, whatever the physics rate).  Beside
+it, the wall time per simulated second against a bare ``mj_step`` loop of the same model at
+4 kHz physics (``vs_bare_4khz``, issue 10: what a lower physics rate buys, timed in the same
+call).
 """
 
 from __future__ import annotations
@@ -48,22 +52,39 @@ def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: in
     scn = built.scenario
     simulate(built, [scn.seed])  # compile / warm caches
     n_steps = scn.n_ticks * scn.n_sub
-    loop, bare = [], []
+    ref = built.replace(xml=_at_4khz(built))  # the same model at 4 kHz physics
+    n_4k = round(scn.n_ticks / scn.control_hz * 4000.0)
+    loop, bare, bare4 = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
         simulate(built, [scn.seed])
         loop.append(time.perf_counter() - t0)
         bare.append(_bare(built.model, n_steps))
-    lo, ba = min(loop), min(bare)
+        bare4.append(_bare(ref.model, n_4k))
+    lo, ba, b4 = min(loop), min(bare), min(bare4)
+    sim_s = scn.n_ticks / scn.control_hz
     return {
         "denoiser": denoiser,
+        "physics_hz": float(scn.physics_hz),
         "n_steps": n_steps,
         "loop_s": lo,
         "bare_s": ba,
         "loop_us_per_step": lo / n_steps * 1e6,
         "bare_us_per_step": ba / n_steps * 1e6,
         "single_cost_ratio": lo / ba,
+        "wall_per_sim_s": lo / sim_s,
+        "bare_4khz_per_sim_s": b4 / sim_s,
+        "vs_bare_4khz": lo / b4,
     }
+
+
+def _at_4khz(built) -> str:
+    """The scenario's MJCF at 4 kHz physics (the timestep and the winding's per-step
+    coefficients follow the rate), for the reference bare loop."""
+    from sim.core.resolve import resolve
+
+    scn = built.scenario.model_copy(update={"physics_hz": 4000.0})
+    return resolve(scn, built.file, design=False).xml
 
 
 def run_bench(scenario: Path, duration_s: float, repeats: int) -> list[dict]:
@@ -75,7 +96,9 @@ def run_bench(scenario: Path, duration_s: float, repeats: int) -> list[dict]:
         print(
             f"{den:8s} steps={r['n_steps']} loop={r['loop_s']:.3f}s ({r['loop_us_per_step']:.2f} us/step) "
             f"bare mj_step={r['bare_s']:.3f}s ({r['bare_us_per_step']:.2f} us/step) "
-            f"single_cost_ratio={r['single_cost_ratio']:.3f}"
+            f"single_cost_ratio={r['single_cost_ratio']:.3f} | physics {r['physics_hz']:g} Hz: "
+            f"{1e3 * r['wall_per_sim_s']:.2f} ms per simulated s, bare mj_step at 4 kHz "
+            f"{1e3 * r['bare_4khz_per_sim_s']:.2f} ms: vs_bare_4khz={r['vs_bare_4khz']:.3f}"
         )
     return out
 

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
-from mujoco import batch as mjbatch
 
 import sim.core.runner as runner
+from sim.core.cbatch import STEP, CBatch
 from sim.core.resolve import resolve
 from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
 
 QS = "scenarios/quickstart.yaml"
-_REAL_BATCH = mjbatch.Batch
 
 
 @pytest.fixture(scope="module")
@@ -37,45 +38,39 @@ def test_non_finite_gyro_in_one_run(built, monkeypatch) -> None:
     assert np.array_equal(both.rec[:, 1], alone.rec[:, 0])
 
 
-class _FailingBatch:
-    """A real Batch whose simulation 0 raises in MuJoCo at its ``fail_at``-th step call
-    (as MuJoCo does: the failed simulation keeps its state, the others complete)."""
+class _FailingBatch(CBatch):
+    """A real batch whose simulation 0 raises in MuJoCo at its ``fail_at``-th step call (as
+    MuJoCo does: the failed simulation keeps its state, the others complete).  The compiled
+    loop calls ``step_fn`` through its C pointer: here a ctypes callback around the real
+    ``mjb_step``."""
 
     fail_at = 300
 
     def __init__(self, *a, **kw):
-        self._real = _REAL_BATCH(*a, **kw)
+        super().__init__(*a, **kw)
         self._calls = 0
-        outer = self
 
-        class _B:
-            def step(self, ids, nstep, stage):
-                outer._calls += 1
-                if outer._calls == outer.fail_at and (ids is None or 0 in ids):
-                    rest = np.arange(1, outer._real.nsim, dtype=np.int32) if ids is None else ids[ids != 0]
-                    outer._real._b.step(rest, nstep, stage)
-                    outer._failed = True
-                    return 1
-                return outer._real._b.step(ids, nstep, stage)
+        def step(ptr, ids, nid, nstep, stage):
+            self._calls += 1
+            sel = np.arange(self.nsim, dtype=np.int32)
+            if ids:
+                sel = np.ctypeslib.as_array(ctypes.cast(ids, ctypes.POINTER(ctypes.c_int)), shape=(nid,)).copy()
+            if self._calls == self.fail_at and 0 in sel:
+                rest = np.ascontiguousarray(sel[sel != 0])
+                STEP(ptr, rest.ctypes.data, len(rest), nstep, stage)
+                self.status[0] = 1
+                return 1
+            return STEP(ptr, ids, nid, nstep, stage)
 
-        self._b = _B()
-        self._failed = False
-
-    def _check(self, ids, nfail):
-        if self._failed:
-            self._failed = False
-            raise mjbatch.SimulationError(np.array([0]), "injected instability", 2)
+        self.step_fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, *[ctypes.c_int] * 3)(step)
 
     def error(self, i):
         return "injected instability"
 
-    def __getattr__(self, name):
-        return getattr(self._real, name)
-
 
 def test_mujoco_failure_in_one_run(built, monkeypatch) -> None:
     alone = simulate(built, [6])
-    monkeypatch.setattr(runner.mjbatch, "Batch", _FailingBatch)
+    monkeypatch.setattr(runner, "CBatch", _FailingBatch)
     both = simulate(built, [5, 6])
     assert both.status[0] == _FailingBatch.fail_at - 1
     assert both.reasons[0].startswith("MuJoCo: injected")
