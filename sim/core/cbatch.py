@@ -5,9 +5,9 @@
 ``mjBatch*`` is not exposed.  :class:`CBatch` makes the batch with ``mjb_makeBatch`` from
 ``libmujoco`` by :mod:`ctypes` and hands out what the runner needs: the state rows' views
 (``qvel``, ``ctrl``, ``time``), the ``sensordata`` output copied after every call, the
-warning counters, the status and errors, and :attr:`step_fn` / :attr:`ptr` -- a ctypes
-function of ``mjb_step`` and the batch's address -- which a numba loop over the ticks calls
-directly (``sim.core.kernel``'s generated ``run``).  The simulation is the same: the same
+warning counters, the status and errors, and :attr:`step_addr` / :attr:`ptr` -- the address
+of ``mjb_step`` and the batch's -- which a numba loop over the ticks calls directly
+(``sim.core.kernel``'s generated ``run``, by ``sim.core.kernel.call_step``).  The simulation is the same: the same
 C calls on the same state rows, bit for bit (``tests/oracle/test_golden.py``).
 """
 
@@ -73,6 +73,11 @@ class CBatch:
         nwarn = int(mujoco.mjtWarning.mjNWARNING)
         self.warning = np.ctypeslib.as_array(_warning(self.ptr), shape=(self.nsim, nwarn, 2))
         self.status = np.ctypeslib.as_array(_status(self.ptr), shape=(self.nsim,))
+
+    @property
+    def step_addr(self) -> int:
+        """The address of :attr:`step_fn` (``mjb_step``, or a replacement with its signature)."""
+        return int(ctypes.cast(self.step_fn, ctypes.c_void_p).value)
 
     def __del__(self) -> None:
         ptr, self.ptr = getattr(self, "ptr", 0), 0

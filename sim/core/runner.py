@@ -213,7 +213,7 @@ def _simulate(
     args = (sens, ctrl, p, s, gerr, cmd, base, iv, sig, rec, status, *arrays)
     py = lay.python_block
     if py is None:  # the chunk loop, the batch's mjb_step included, compiled
-        run = kernel.compiled(mod.run, 0, 0, b.step_fn, b.ptr, 0, n, n_sub, stage, *args)
+        run = kernel.compiled(mod.run, 0, 0, b.step_addr, b.ptr, 0, n, n_sub, stage, *args)
     else:
         den = denoiser if denoiser is not None else built.new_denoiser()
         den.reset(n, 2)
@@ -234,7 +234,7 @@ def _simulate(
         try:
             if py is None:
                 ids, nid = (0, n) if live is None else (live.ctypes.data, len(live))
-                k, failed = run(k, k1, b.step_fn, b.ptr, ids, nid, n_sub, stage, *args)
+                k, failed = run(k, k1, b.step_addr, b.ptr, ids, nid, n_sub, stage, *args)
                 if failed:  # tick k's step: its failures are in status/error()
                     b._check(live, 1)
             else:
