@@ -7,7 +7,7 @@ name: compare_paper
 description: Seed gyro on the seed's 20 Hz loop, vehicle base motion; compare denoisers in the loop.
 duration_s: 20
 seed: 100
-physics_hz: 4000
+physics_hz: 1000  # the lowest rate whose metrics stay within 1 % of 16 kHz (docs/integration.md)
 control_hz: 1000
 gimbal:
   elevation_deg: 0

@@ -12,7 +12,7 @@ name: paper_rate_noise
 description: Seed §2 rate-noise experiment, 20 Hz / 0.513 loop, held white gyro noise.
 duration_s: 60
 seed: 1
-physics_hz: 4000
+physics_hz: 1000  # the lowest rate whose metrics stay within 1 % of 16 kHz (docs/integration.md)
 control_hz: 1000
 gimbal:
   elevation_deg: 0

@@ -4,7 +4,7 @@ name: quickstart
 description: 3 kg payload, ADIS16405 gyro, 25 Hz rate loop, mild vehicle motion.
 duration_s: 10
 seed: 7
-physics_hz: 4000
+physics_hz: 2000  # the lowest rate whose metrics stay within 1 % of 16 kHz (docs/integration.md)
 control_hz: 1000
 gimbal:
   payload_mass_kg: 3.0

@@ -9,7 +9,7 @@ name: vehicle_vibration
 description: Ground-vehicle vibration, ADXRS453 gyro, elevation structural mode at 140 Hz.
 duration_s: 20
 seed: 11
-physics_hz: 4000
+physics_hz: 8000  # the lowest rate whose metrics stay within 1 % of 16 kHz (docs/integration.md)
 control_hz: 1000
 gimbal:
   payload_mass_kg: 4.0

@@ -3,10 +3,11 @@
 With friction, imbalance, structural mode and noise off, small rate commands: step
 overshoot within 0.02 percentage points of the final value, rise time within 0.02 %, the
 50 % crossing within 2 us, frequency response within 0.01 dB and 0.05 degrees at 1, 5, 10,
-20 and 40 Hz.  Measured (4 kHz physics, the winding integrated exactly, models.winding):
-at most 2e-5, 2e-5, 0.1 us, 0.0012 dB, 0.008 deg; with MuJoCo's dcmotor (explicit current)
-they were 0.015, 1.1 %, 112 us, 0.20 dB, 2.9 deg (the bounds then: 3 %, 3 %, one physics
-step, 0.5 dB, 5 deg).
+20 and 40 Hz.  Measured (the winding integrated exactly, models.winding; at the
+scenarios' physics rates, 1 kHz for the seed loop, 8 kHz for vehicle_vibration; at 4 kHz
+alike): at most 2e-5, 6e-5, 0.4 us, 0.0013 dB, 0.008 deg; with MuJoCo's dcmotor (explicit
+current, 4 kHz) they were 0.015, 1.1 %, 112 us, 0.20 dB, 2.9 deg (the bounds then: 3 %, 3 %,
+one physics step, 0.5 dB, 5 deg).
 The cases cover the voltage amplifier with inductance (the seed's loop), a gyro bandwidth
 filter with a cable spring (vehicle_vibration's drive), a current-mode amplifier, and gyro
 latency (MuJoCo's sensor delay against the model's fractional-delay output).

@@ -174,6 +174,28 @@ def test_python_threads_and_batch_threads_give_the_serial_runs() -> None:
         np.testing.assert_array_equal(got[s], batch[:, s - 1 : s + 1])
 
 
+def test_mujoco_batch_threads_call_the_callback() -> None:
+    """``mujoco.batch.Batch`` on 2 threads against one MjData per simulation stepped in turn:
+    the same states, bit for bit, and the winding does act (the rate follows the voltage)."""
+    from mujoco import batch as mjbatch
+
+    path = "scenarios/quickstart.yaml"
+    m = resolve(load_scenario(path, ["output.recording=false"]), path).model
+    u = np.zeros((4, m.nu))
+    u[:, m.actuator("motor_azimuth").id] = [1.0, -2.0, 3.0, 12.0]
+    b = mjbatch.Batch(m, 4, nthread=2)
+    b.ctrl = u
+    b.step(nstep=400)
+    for i in range(4):
+        d = mujoco.MjData(m)
+        d.ctrl[:] = u[i]
+        for _ in range(400):
+            mujoco.mj_step(m, d)
+        np.testing.assert_array_equal(b.qvel[i], d.qvel)
+    w = b.qvel[:, m.joint("azimuth").dofadr[0]]
+    assert np.all(np.sign(w) == np.sign(u[:, m.actuator("motor_azimuth").id])) and abs(w[3]) > abs(w[0])
+
+
 def test_concurrent_builds_and_no_compiler(tmp_path) -> None:
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache"), "PYTHONPATH": str(ROOT)}
     env.pop("CC", None)
