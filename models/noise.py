@@ -24,6 +24,7 @@ Conventions (IEEE Std 952-1997, Annex C; docs/conventions.md §2):
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -313,15 +314,9 @@ def flicker(
     x0 = init.standard_normal(nc) * s  # x(-1) of every process
     w_f = fwd.standard_normal((n_pos, nc)) * gain
     w_b = bwd.standard_normal((max(n_neg - 1, 0), nc)) * gain
-    out = np.zeros(n_neg + n_pos)
-    for i in range(nc):
-        den = [1.0, -phi[i]]
-        pos = signal.lfilter([1.0], den, w_f[:, i], zi=[phi[i] * x0[i]])[0]
-        back = signal.lfilter([1.0], den, w_b[:, i], zi=[phi[i] * x0[i]])[0][::-1]
-        full = np.concatenate((back, [x0[i]]))
-        neg = full[full.size - n_neg :]
-        out += np.concatenate((neg, pos))
-    return out
+    from models._flicker_kernel import bank  # compiled; bit for bit the per-corner lfilter
+
+    return bank(w_f, w_b, phi, x0, n_neg)
 
 
 def lowpass2(bandwidth_hz: float, damping: float, fs: float, method: str = "zoh") -> tuple[np.ndarray, np.ndarray]:
@@ -329,8 +324,15 @@ def lowpass2(bandwidth_hz: float, damping: float, fs: float, method: str = "zoh"
 
     Returns ``(b, a)`` for ``scipy.signal.lfilter`` (``a[0] = 1``), each of length 3.
     ``method="zoh"`` is exact for an input held constant over each step (``b[0] = 0``);
-    ``method="foh"`` is exact for an input linear between samples.
+    ``method="foh"`` is exact for an input linear between samples.  Computed once per
+    argument set (a matrix exponential: ~1 ms, once per run otherwise); new arrays each call.
     """
+    bd, ad = _lowpass2(float(bandwidth_hz), float(damping), float(fs), method)
+    return bd.copy(), ad.copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _lowpass2(bandwidth_hz: float, damping: float, fs: float, method: str) -> tuple[np.ndarray, np.ndarray]:
     wn = 2.0 * np.pi * bandwidth_hz
     num, den = [wn**2], [1.0, 2.0 * damping * wn, wn**2]
     bd, ad, _ = signal.cont2discrete((num, den), 1.0 / fs, method=method)

@@ -27,7 +27,9 @@ batch at tick ``k``:
 
 then the physics advances ``n_sub`` steps (``sim.core.runner``).  Without a Python block the
 generated ``run`` loops over a chunk of ticks itself, calling the tick and then MuJoCo's
-``mjb_step`` through its C pointer (``sim.core.cbatch``): no Python between ticks.
+``mjb_step`` through its C pointer (``sim.core.cbatch``): no Python between ticks.  It runs
+without the GIL, as ``mujoco.batch`` steps: MuJoCo's batch threads may call a Python
+warning handler (``sim.core.quiet``), which needs the GIL free.
 
 Frame signals (provided by the kernel, not by blocks): ``gyro_x/y/z`` (the delayed gyro
 sensor components), ``w_true`` (the true payload rate on the axis), ``n_gyro``
@@ -334,7 +336,7 @@ def generate(lay: Layout) -> str:
         src += [
             "",
             "",
-            "@nb.njit(cache=True)",
+            "@nb.njit(cache=True, nogil=True)",
             f"def run(k0, k1, step_fn, bptr, ids, nid, nsub, stage, {args}):",
             "    k = k0",
             "    while k < k1:",

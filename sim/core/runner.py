@@ -213,7 +213,8 @@ def _simulate(
     args = (sens, ctrl, p, s, gerr, cmd, base, iv, sig, rec, status, *arrays)
     py = lay.python_block
     if py is None:  # the chunk loop, the batch's mjb_step included, compiled
-        run = kernel.compiled(mod.run, 0, 0, b.step_addr, b.ptr, 0, n, n_sub, stage, *args)
+        step_addr = b.step_addr
+        run = kernel.compiled(mod.run, 0, 0, step_addr, b.ptr, 0, n, n_sub, stage, *args)
     else:
         den = denoiser if denoiser is not None else built.new_denoiser()
         den.reset(n, 2)
@@ -234,7 +235,7 @@ def _simulate(
         try:
             if py is None:
                 ids, nid = (0, n) if live is None else (live.ctypes.data, len(live))
-                k, failed = run(k, k1, b.step_addr, b.ptr, ids, nid, n_sub, stage, *args)
+                k, failed = run(k, k1, step_addr, b.ptr, ids, nid, n_sub, stage, *args)
                 if failed:  # tick k's step: its failures are in status/error()
                     b._check(live, 1)
             else:
@@ -254,6 +255,10 @@ def _simulate(
                     reasons[i] = f"MuJoCo: {b.error(i)}"
             k += 1
         watch.check(k0, k, status, reasons)
+        if n_dead == 0 and status.max() < 0:  # the common case, one reduction per chunk
+            if progress is not None:
+                progress(k, n_ticks)
+            continue
         dead = status >= 0
         for i in np.nonzero(dead)[0]:
             if int(i) not in reasons:
@@ -303,6 +308,7 @@ class _InstabilityWatch:
         self._hz = float(control_hz)
         self._rec, self._drive, self._base = rec, drive_col, base
         self._seen = self._warn[:, _BAD_WARNINGS, 1].copy()
+        self._seen_bytes = self._seen.tobytes()
 
     def _tick(self, i: int, k0: int, k: int, ctrl: bool) -> tuple[int, int]:
         """The ticks ``(first, last)`` between which run ``i`` became unstable in ``k0 .. k-1``."""
@@ -319,6 +325,8 @@ class _InstabilityWatch:
     def check(self, k0: int, k: int, status: np.ndarray, reasons: dict[int, str]) -> None:
         """Mark every live run whose bad-state warnings rose in ticks ``k0 .. k-1`` diverged."""
         counts = self._warn[:, _BAD_WARNINGS, 1]
+        if counts.tobytes() == self._seen_bytes:  # nothing new: the check per chunk stays ~1 us
+            return
         rose = np.nonzero((counts > self._seen).any(axis=1) & (status < 0))[0]
         if rose.size == 0:
             return
@@ -336,4 +344,4 @@ class _InstabilityWatch:
                 f"MuJoCo: NaN, Inf or huge value in {what} (index {index}, {name}): the simulation "
                 f"became unstable {when} and MuJoCo {done}"
             )
-        self._seen = counts.copy()
+        self._seen, self._seen_bytes = counts.copy(), counts.tobytes()

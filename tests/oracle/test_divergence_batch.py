@@ -110,3 +110,41 @@ def test_mujoco_instability_ends_the_run_diverged(built, monkeypatch, tmp_path, 
     assert warning in both.reasons[0]
     assert both.status[1] == -1
     assert np.array_equal(both.rec[:, 1], alone.rec[:, 0])
+
+
+_WARN_IN_THREADS = """
+import numpy as np
+import sim.core.runner as runner
+from sim.core.resolve import resolve
+from sim.core.scenario import load_scenario
+b = resolve(load_scenario("scenarios/quickstart.yaml", ["duration_s=2.5", "output.recording=false"]),
+            "scenarios/quickstart.yaml")
+real = runner.base_motion
+def blown(*a, **kw):
+    bm = real(*a, **kw)
+    bm.rate_rad_s[400:, :, 1] = 1e9
+    return bm
+runner.base_motion = blown
+for _ in range(4):
+    res = runner.simulate(b, [5, 6, 7, 8], nthread=2)
+    assert (res.status >= 0).all(), res.status
+print("done")
+"""
+
+
+def test_mujoco_warnings_on_the_batch_threads_do_not_hang() -> None:
+    """Every run of a 2-thread batch blows up, so MuJoCo warns from its worker thread too,
+    through the Python warning handler of ``sim.core.quiet``: the compiled tick loop must
+    not hold the GIL while it steps (it did: a deadlock, one time in a few).  In a child
+    process, bounded generously: a hang fails instead of stopping the suite."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.paths import ROOT
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    res = subprocess.run(
+        [sys.executable, "-c", _WARN_IN_THREADS], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert res.returncode == 0 and "done" in res.stdout, (res.stdout, res.stderr[-2000:])
