@@ -34,8 +34,10 @@ def run(resolved):
 
 @pytest.fixture(scope="module")
 def diverged():
-    # seed 3 diverges within 0.2 s, seed 4 runs to the end (as losim run --seeds 2 shows)
-    return api.simulate(api.resolve(MINIMAL, sets=["output.recording=false", *DIVERGE]), seeds=[3, 4])
+    # seed 2 diverges within 0.2 s, seed 1 runs to the end in a violent limit cycle below the
+    # divergence rate (which seeds escape depends on the noise: with the exact winding of
+    # issue 10 seeds 3 and 4 swapped; the explicit current destabilised every seed sooner)
+    return api.simulate(api.resolve(MINIMAL, sets=["output.recording=false", *DIVERGE]), seeds=[2, 1])
 
 
 def same(a, b) -> bool:

@@ -362,8 +362,9 @@ def _gains(kp: float) -> str:
 
 
 def test_diverging_loop_exit_1_with_status(tmp_path, home) -> None:
-    """kp = 1e4 (phase margin about -90 deg) with a 10 kV supply: the payload rate runs away
-    within tens of milliseconds and the run stops as diverged, its metrics still written."""
+    """kp = 1e4 (phase margin about -90 deg) with a 100 kV supply: the payload rate runs away
+    within milliseconds and the run stops as diverged, its metrics still written (at 10 kV
+    the supply clamp bounds some seeds' runaway to a limit cycle below the divergence rate)."""
     out = tmp_path / "out"
     proc = _losim(
         [
@@ -372,7 +373,7 @@ def test_diverging_loop_exit_1_with_status(tmp_path, home) -> None:
             "--out",
             str(out),
             "--set",
-            "motor.amplifier.supply_v=1e4",
+            "motor.amplifier.supply_v=1e5",
             "--set",
             "controller.closed_loop=null",
             "--set",
