@@ -50,6 +50,14 @@ GimbalAxis = Literal["azimuth", "elevation"]
 #: Base joints in ctrl order: linear x, y, z then roll (x), pitch (y), yaw (z).
 BASE_JOINTS = ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw")
 
+#: Coulomb friction's soft constraint (MuJoCo ``solreffriction`` / ``solimpfriction``): a
+#: sticking joint's rate decays with this time constant, s (MuJoCo raises it to two physics
+#: steps below 2 kHz), and the constraint passes ``1 - FRICTION_IMPEDANCE`` of the applied
+#: torque while stuck.  MuJoCo's defaults (20 ms, 0.9: a 95/s damper leaking 10 %) made the
+#: metrics move with the physics rate by 5 % from 4 to 16 kHz (docs/integration.md).
+FRICTION_STICK_S = 0.001
+FRICTION_IMPEDANCE = 0.99
+
 #: Sensor data layout (name, size) in ``d.sensordata`` order.
 SENSOR_LAYOUT = (
     ("gyro", 3),  # the gyro's sensing element: payload rate (x, y, z), rad/s, latency applied
@@ -70,7 +78,11 @@ class AxisFriction(StrictModel):
     viscous_nms_per_rad: NonNeg = Field(
         0.002, description="Viscous bearing friction b, N·m·s/rad (MuJoCo joint damping)."
     )
-    coulomb_nm: NonNeg = Field(0.0, description="Coulomb bearing friction, N·m (MuJoCo joint frictionloss).")
+    coulomb_nm: NonNeg = Field(
+        0.0,
+        description="Coulomb bearing friction, N·m (MuJoCo joint frictionloss, near-ideal stiction: the "
+        "joint sticks within FRICTION_STICK_S = 1 ms and passes 1 % of the applied torque while stuck).",
+    )
 
 
 class StructuralMode(StrictModel):
@@ -256,8 +268,11 @@ def build_mjcf(
     physics_hz
         Physics rate; the timestep is ``1/physics_hz``.
     amplifier_mode
-        ``"voltage"``: the dcmotor's control is its terminal voltage (a PWM amplifier),
-        limited to ``±supply_v``.  ``"current"``: a current-mode amplifier, modelled as
+        ``"voltage"``: the motor's control is its terminal voltage (a PWM amplifier),
+        limited to ``±supply_v``; the winding current is integrated exactly per physics
+        step (:mod:`models.winding`: a user actuator whose dynamics are a C callback,
+        the same ``K = sqrt(Kt Ke)``, back-EMF and supply clamp as MuJoCo's dcmotor).
+        ``"current"``: a current-mode amplifier, modelled as
         the dcmotor's torque feed-forward input (``input="ff"``), whose on-board driver
         applies ``v = (R/K) tau + K omega``, clamped to ``supply_v``; the current loop is
         taken as ideal (no inductance), its command limited to ``current_limit_a``.
@@ -277,12 +292,15 @@ def build_mjcf(
     mode = g.structural_mode
     el = g.elevation_deg
 
+    imp = f"{FRICTION_IMPEDANCE:g} {FRICTION_IMPEDANCE:g} 0.001 0.5 2"
+    stick = f' solreffriction="{FRICTION_STICK_S:.12g} 1" solimpfriction="{imp}"'
+
     def joint(name: str, axis: str, ax: str, mot: MotorParams | None) -> str:
         arm = mot.rotor_inertia_kgm2 if mot is not None else 0.0
         return (
             f'<joint name="{name}" type="hinge" axis="{ax}" damping="{fr[axis].viscous_nms_per_rad:.12g}" '
-            f'frictionloss="{fr[axis].coulomb_nm:.12g}" stiffness="{cable.get(axis, 0.0):.12g}" '
-            f'armature="{arm:.12g}"/>'
+            f'frictionloss="{fr[axis].coulomb_nm:.12g}"{stick if fr[axis].coulomb_nm > 0 else ""} '
+            f'stiffness="{cable.get(axis, 0.0):.12g}" armature="{arm:.12g}"/>'
         )
 
     def drive(axis: str, ax: str, load_body: str, load_inertial: str, inner: str) -> str:
@@ -317,12 +335,19 @@ def build_mjcf(
     )
     yoke = drive("azimuth", "0 0 1", "yoke", yoke_inertial, payload)
 
-    if amplifier_mode == "voltage":
+    if amplifier_mode == "voltage":  # the winding integrated exactly per step (models.winding)
+        from models.winding import actuator_xml
+
         act = [
-            f'<dcmotor name="motor_{a}" joint="{a}" resistance="{motors[a].resistance_ohm:.12g}" '
-            f'motorconst="{motors[a].torque_constant_nm_per_a:.12g} {motors[a].back_emf_v_s_per_rad:.12g}" '
-            f'inductance="{motors[a].inductance_h:.12g} 0" ctrllimited="true" '
-            f'ctrlrange="{-supply_v:.12g} {supply_v:.12g}"/>'
+            actuator_xml(
+                f"motor_{a}",
+                a,
+                k=motors[a].k,
+                resistance_ohm=motors[a].resistance_ohm,
+                inductance_h=motors[a].inductance_h,
+                physics_hz=physics_hz,
+                supply_v=supply_v,
+            )
             for a in ("azimuth", "elevation")
         ]
     else:

@@ -16,6 +16,7 @@ converted where the values are used, once.
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 from typing import Literal
@@ -39,6 +40,7 @@ __all__ = [
     "ar_psd",
     "allan_white",
     "derived_arw_deg_rth",
+    "warmup_samples",
 ]
 
 #: Names of the two measured axes, in array order.
@@ -87,8 +89,8 @@ class ARNoise(StrictModel):
     """Gyro noise as an AR(p) intrinsic process plus a white measurement floor (seed section 3).
 
     The AR process and its floor describe a record sampled at ``sample_hz`` (the seed's
-    250 Hz zero-rate record): both are generated at ``sample_hz`` and held (zero-order hold)
-    to the physics rate, as a sensor that updates at ``sample_hz``.
+    250 Hz zero-rate record): both are generated at ``sample_hz`` and held (zero-order hold),
+    as a sensor that updates at ``sample_hz``, and read at the gyro output instants.
     """
 
     model: Literal["ar"] = Field(description="Selects the AR(p) description (seed eq. 14).")
@@ -104,7 +106,7 @@ class ARNoise(StrictModel):
     sample_hz: Pos = Field(
         description=(
             "Rate the AR model is defined at, Hz; must divide the physics rate (the process "
-            "is held between its samples)."
+            "is held between its samples and read at the gyro output instants)."
         )
     )
     white_floor_std_dps: NonNeg = Field(
@@ -157,8 +159,9 @@ class GyroConfig(StrictModel):
     bandwidth_hz: Pos | None = Field(
         None,
         description=(
-            "Natural frequency of the gyro's second-order low-pass, Hz; below physics_hz / 2 (the noise "
-            "is generated at the physics rate). None = no filter."
+            "Natural frequency of the gyro's second-order low-pass, Hz; below physics_hz / 2. The "
+            "noise passes it ZOH-discretised at the gyro output rate (it is generated there). "
+            "None = no filter."
         ),
     )
     bandwidth_damping: float = Field(
@@ -206,7 +209,8 @@ class GyroConfig(StrictModel):
             "Hold the white noise piecewise constant for this long, s (as Simulink's "
             "band-limited white noise block with noise power ND^2/2); the held value has "
             "variance ND^2/(2*white_hold_s). Must be a whole number of physics steps; IEEE "
-            "noise only. None = white at the physics rate."
+            "noise only. None = white at the gyro output: samples of variance ND^2*output_hz/2 "
+            "(density ND up to the output's Nyquist frequency, whatever the physics rate)."
         ),
     )
     quantization_dps: NonNeg = Field(
@@ -291,3 +295,14 @@ def resolve_gyro(cfg: GyroConfig, file: str | Path | None = None) -> GyroConfig:
     if msg := _hold_problem(out):
         raise ScenarioError(file, "gyro.white_hold_s", msg)
     return out
+
+
+def warmup_samples(bandwidth_hz: float | None, damping: float, output_hz: float) -> int:
+    """Output samples of the low-pass warm-up before the first needed sample: 40 time
+    constants of its slowest pole (``zeta wn``, or ``wn (zeta - sqrt(zeta^2 - 1))`` when
+    overdamped); 0 without a low-pass."""
+    if bandwidth_hz is None:
+        return 0
+    wn, z = 2.0 * math.pi * bandwidth_hz, damping
+    decay = wn * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else wn * z
+    return math.ceil(40.0 / decay * output_hz)

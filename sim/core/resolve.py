@@ -50,7 +50,16 @@ if TYPE_CHECKING:
 # that use them; a scenario refused by those checks costs no second of imports
 # (``tests/unit/test_import_light.py``).
 
-__all__ = ["Resolved", "resolve", "check_spec", "pin_gains", "resolve_pinned", "SENSOR_OFFSETS", "N_SENSOR"]
+__all__ = [
+    "Resolved",
+    "resolve",
+    "check_spec",
+    "ensure_winding",
+    "pin_gains",
+    "resolve_pinned",
+    "SENSOR_OFFSETS",
+    "N_SENSOR",
+]
 
 SENSOR_OFFSETS: dict[str, int] = {}
 _o = 0
@@ -78,9 +87,10 @@ class Resolved:
 
     @cached_property
     def model(self) -> mujoco.MjModel:
-        """The compiled MuJoCo model (from :attr:`xml`)."""
+        """The compiled MuJoCo model (from :attr:`xml`); the winding callback installed."""
         import mujoco
 
+        ensure_winding(self.file, self.xml)
         return mujoco.MjModel.from_xml_string(self.xml)
 
     @cached_property
@@ -152,6 +162,20 @@ def _motor_params(scn: Scenario, file: Path | None) -> tuple[dict[str, MotorPara
     return motors, peaks
 
 
+def ensure_winding(file: str | Path | None, xml: str) -> None:
+    """Install the exact winding callback (:func:`models.winding.ensure_installed`) before a
+    model with user actuator dynamics (``xml``) is compiled or stepped; its build failure is
+    a :class:`ScenarioError` (exit 2)."""
+    if 'dyntype="user"' not in xml:
+        return
+    from models.winding import WindingBuildError, ensure_installed  # (MuJoCo: imported with it)
+
+    try:
+        ensure_installed()
+    except WindingBuildError as exc:
+        raise ScenarioError(file, "motor.amplifier.mode", str(exc)) from None
+
+
 def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = True) -> Resolved:
     """Resolve presets, build the MJCF, design (or take) the gains, check the spec.
 
@@ -207,6 +231,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
             current_limit_a=cur_lim if amp.mode == "current" else None,
             gyro_latency_s=gyro.latency_s,
         )
+    ensure_winding(file, xml)
     model = compile_model(xml, scn, file)
     plants = axis_plants(scn.gimbal, motors)
     try:

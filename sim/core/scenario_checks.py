@@ -16,7 +16,9 @@ key, the value, the limit and why (the CLI prints it as one line, exit code 2):
 * **frequencies**: each is > 0 (the schema) and at most the Nyquist frequency of the rate
   that samples it: command sines, base-rate and vibration sines (below it) and every row of
   a PSD table (at most it) at the control rate (they are commands of the control ticks);
-  the gyro's bandwidth at the physics rate (its noise is generated there); a structural
+  the gyro's bandwidth at the physics rate (the plant's motion it measures is resolved only
+  below that; its noise is generated on the gyro output grid,
+  ``models.gyro_signal.gyro_error``); a structural
   mode below ``physics_hz / pi`` (its stiffness is integrated explicitly: beyond that the
   integration is unstable); a denoiser's or an optional block's ``cutoff_hz`` and
   ``frequency_hz`` at the control rate (the filters refuse it too).  And each acts within
@@ -230,8 +232,8 @@ def _check_periodic(scn: Scenario, gyro: GyroConfig) -> None:
         _refuse(
             "gyro.bandwidth_hz",
             f"{_s(gyro.bandwidth_hz)} Hz{_preset(scn, 'bandwidth_hz')} is not below half the physics rate "
-            f"({_s(fp / 2.0)} Hz): the gyro noise is generated at physics_hz, so the band above that would be "
-            "missing; raise physics_hz above twice the bandwidth",
+            f"({_s(fp / 2.0)} Hz): the plant's motion the gyro measures is resolved only below that; raise "
+            "physics_hz above twice the bandwidth",
         )
     if gyro.bandwidth_hz is not None:
         _check_acts(
