@@ -47,10 +47,10 @@ from models.disturbance import (
     DisturbanceConfig,
     RatePSD,
 )
-from models.disturbance_profile import profile_rates
+from models.disturbance_profile import ProfileRates
 from models.disturbance_psd import synthesize
 
-__all__ = ["BaseMotion", "base_motion"]
+__all__ = ["BaseMotion", "BaseMotionStream", "base_motion"]
 
 _DEG = math.pi / 180.0
 _KEY = "disturbance"
@@ -85,6 +85,28 @@ def base_motion(
 ) -> BaseMotion:
     """Velocity commands of the base at the control ticks, for a batch of runs.
 
+    The whole run at once: :class:`BaseMotionStream` ``.chunk(0, n_ticks)`` (see it for
+    the parameters and the errors).
+
+    Returns
+    -------
+    BaseMotion
+        ``rate_rad_s`` and ``velocity_m_s``, each ``(n_ticks, len(seeds), 3)``.
+    """
+    return BaseMotionStream(cfg, seeds, n_ticks, control_hz, scenario_dir, scenario_file).chunk(0, n_ticks)
+
+
+class BaseMotionStream:
+    """The base motion of :func:`base_motion`, chunk by chunk (bit for bit the same values).
+
+    Everything is checked when it is built (the errors of :func:`base_motion`); the sines
+    and the CSV profile are evaluated at each chunk's ticks.  The random components are
+    synthesised here, whole: a component's FFT record is one spectrum over the whole run
+    (``models.disturbance_psd``), so it cannot be made in pieces without changing its
+    numbers; each is held as ``(n_runs, n_ticks)`` float64, 8 bytes per tick per run and
+    component (about 29 MB per hour at 1 kHz), the one part of a run's memory that grows
+    with its length (``docs/architecture.md``, "Streaming").
+
     Parameters
     ----------
     cfg
@@ -100,11 +122,6 @@ def base_motion(
     scenario_file
         The scenario file, named in errors about it (a missing CSV).
 
-    Returns
-    -------
-    BaseMotion
-        ``rate_rad_s`` and ``velocity_m_s``, each ``(n_ticks, len(seeds), 3)``.
-
     Raises
     ------
     ScenarioError
@@ -113,71 +130,104 @@ def base_motion(
         value, time not strictly increasing, a profile shorter than the run without
         ``repeat``).
     """
-    if n_ticks < 1:
-        raise ValueError(f"n_ticks must be >= 1, got {n_ticks}")
-    if not (control_hz > 0 and math.isfinite(control_hz)):
-        raise ValueError(f"control_hz must be a positive finite number, got {control_hz}")
-    seeds = [int(s) for s in seeds]
-    n_runs = len(seeds)
-    fs = float(control_hz)
-    nyquist = fs / 2.0
-    t = np.arange(n_ticks) / fs
-    rate = np.zeros((n_runs, 3, n_ticks))
-    vel = np.zeros((n_runs, 3, n_ticks))
-    br, lv = cfg.base_rate, cfg.linear_vibration
 
-    def check_sine(f: float, where: str) -> None:
-        if f >= nyquist:
-            raise ScenarioError(
+    def __init__(
+        self,
+        cfg: DisturbanceConfig,
+        seeds: Sequence[int],
+        n_ticks: int,
+        control_hz: float,
+        scenario_dir: Path,
+        scenario_file: str | Path | None = None,
+        *,
+        synthesize_random: bool = True,
+    ) -> None:
+        if n_ticks < 1:
+            raise ValueError(f"n_ticks must be >= 1, got {n_ticks}")
+        if not (control_hz > 0 and math.isfinite(control_hz)):
+            raise ValueError(f"control_hz must be a positive finite number, got {control_hz}")
+        self.seeds = [int(s) for s in seeds]
+        self.n_ticks = int(n_ticks)
+        self.fs = fs = float(control_hz)
+        nyquist = fs / 2.0
+        self.cfg = cfg
+        br, lv = cfg.base_rate, cfg.linear_vibration
+
+        def check_sine(f: float, where: str) -> None:
+            if f >= nyquist:
+                raise ScenarioError(
+                    scenario_file,
+                    f"{where}.frequency_hz",
+                    f"{f:g} Hz is not below half the control rate ({nyquist:g} Hz)",
+                )
+
+        def check_band(component: RatePSD | AccelPSD, where: str) -> None:
+            if component.psd[0][0] >= nyquist:
+                raise ScenarioError(
+                    scenario_file,
+                    f"{where}.psd",
+                    f"the table starts at {component.psd[0][0]:g} Hz, not below half the "
+                    f"control rate ({nyquist:g} Hz): nothing of it can be commanded",
+                )
+
+        for i, s in enumerate(br.sines):
+            check_sine(s.frequency_hz, f"{_KEY}.base_rate.sines.{i}")
+        for i, s in enumerate(lv.sines):
+            check_sine(s.frequency_hz, f"{_KEY}.linear_vibration.sines.{i}")
+        #: per random component: (angular?, axis index, its record (n_runs, n_ticks) or None)
+        self._random: list[tuple[bool, int, np.ndarray | None]] = []
+        counts: dict[str, int] = {}
+        for i, c in enumerate(br.random):
+            check_band(c, f"{_KEY}.base_rate.random.{i}")
+            j = counts[c.axis] = counts.get(c.axis, -1) + 1
+            name = f"disturbance.rate.random.{c.axis}.{j}"
+            rec = synthesize(c, _DEG**2, False, self.seeds, name, n_ticks, fs) if synthesize_random else None
+            self._random.append((True, ANG_AXES.index(c.axis), rec))
+        counts = {}
+        for i, c in enumerate(lv.random):
+            check_band(c, f"{_KEY}.linear_vibration.random.{i}")
+            j = counts[c.axis] = counts.get(c.axis, -1) + 1
+            name = f"disturbance.linear.random.{c.axis}.{j}"
+            rec = synthesize(c, STANDARD_GRAVITY**2, True, self.seeds, name, n_ticks, fs) if synthesize_random else None
+            self._random.append((False, LIN_AXES.index(c.axis), rec))
+        self._profile = None
+        if br.profile_csv is not None:
+            self._profile = ProfileRates(
+                br.profile_csv,
+                Path(scenario_dir),
                 scenario_file,
-                f"{where}.frequency_hz",
-                f"{f:g} Hz is not below half the control rate ({nyquist:g} Hz)",
+                f"{_KEY}.base_rate.profile_csv",
+                float((n_ticks - 1) / fs),
+                n_ticks,
             )
 
-    def check_band(component: RatePSD | AccelPSD, where: str) -> None:
-        if component.psd[0][0] >= nyquist:
-            raise ScenarioError(
-                scenario_file,
-                f"{where}.psd",
-                f"the table starts at {component.psd[0][0]:g} Hz, not below half the "
-                f"control rate ({nyquist:g} Hz): nothing of it can be commanded",
-            )
+    @property
+    def random_bytes(self) -> int:
+        """Memory held by the synthesised random components, bytes."""
+        return sum(r.nbytes for _, _, r in self._random if r is not None)
 
-    for i, s in enumerate(br.sines):
-        check_sine(s.frequency_hz, f"{_KEY}.base_rate.sines.{i}")
-        ax = ANG_AXES.index(s.axis)
-        rate[:, ax] += (s.amplitude_dps * _DEG) * np.sin(
-            2 * math.pi * s.frequency_hz * t + s.phase_deg * _DEG
+    def chunk(self, k0: int, k1: int) -> BaseMotion:
+        """The commands at the ticks ``k0 .. k1 - 1``, each ``(k1 - k0, n_runs, 3)``."""
+        n_runs = len(self.seeds)
+        t = np.arange(k0, k1) / self.fs
+        rate = np.zeros((n_runs, 3, k1 - k0))
+        vel = np.zeros((n_runs, 3, k1 - k0))
+        br, lv = self.cfg.base_rate, self.cfg.linear_vibration
+        for s in br.sines:
+            ax = ANG_AXES.index(s.axis)
+            rate[:, ax] += (s.amplitude_dps * _DEG) * np.sin(2 * math.pi * s.frequency_hz * t + s.phase_deg * _DEG)
+        for s in lv.sines:
+            ax = LIN_AXES.index(s.axis)
+            w = 2 * math.pi * s.frequency_hz
+            vel[:, ax] += -(s.amplitude_mps2 / w) * np.cos(w * t + s.phase_deg * _DEG)
+        for angular, ax, rec in self._random:
+            if rec is None:
+                raise RuntimeError("BaseMotionStream(synthesize_random=False) only checks the configuration")
+            (rate if angular else vel)[:, ax] += rec[:, k0:k1]
+        if self._profile is not None:
+            for axis, r in self._profile.at(t).items():
+                rate[:, ANG_AXES.index(axis)] += r
+        return BaseMotion(
+            rate_rad_s=np.ascontiguousarray(rate.transpose(2, 0, 1)),
+            velocity_m_s=np.ascontiguousarray(vel.transpose(2, 0, 1)),
         )
-    for i, s in enumerate(lv.sines):
-        check_sine(s.frequency_hz, f"{_KEY}.linear_vibration.sines.{i}")
-        ax = LIN_AXES.index(s.axis)
-        w = 2 * math.pi * s.frequency_hz
-        vel[:, ax] += -(s.amplitude_mps2 / w) * np.cos(w * t + s.phase_deg * _DEG)
-
-    counts: dict[str, int] = {}
-    for i, c in enumerate(br.random):
-        check_band(c, f"{_KEY}.base_rate.random.{i}")
-        j = counts[c.axis] = counts.get(c.axis, -1) + 1
-        name = f"disturbance.rate.random.{c.axis}.{j}"
-        rate[:, ANG_AXES.index(c.axis)] += synthesize(c, _DEG**2, False, seeds, name, n_ticks, fs)
-    counts = {}
-    for i, c in enumerate(lv.random):
-        check_band(c, f"{_KEY}.linear_vibration.random.{i}")
-        j = counts[c.axis] = counts.get(c.axis, -1) + 1
-        name = f"disturbance.linear.random.{c.axis}.{j}"
-        vel[:, LIN_AXES.index(c.axis)] += synthesize(
-            c, STANDARD_GRAVITY**2, True, seeds, name, n_ticks, fs
-        )
-
-    if br.profile_csv is not None:
-        prof = profile_rates(
-            br.profile_csv, Path(scenario_dir), scenario_file, f"{_KEY}.base_rate.profile_csv", t
-        )
-        for axis, r in prof.items():
-            rate[:, ANG_AXES.index(axis)] += r
-
-    return BaseMotion(
-        rate_rad_s=np.ascontiguousarray(rate.transpose(2, 0, 1)),
-        velocity_m_s=np.ascontiguousarray(vel.transpose(2, 0, 1)),
-    )

@@ -19,7 +19,7 @@ from models.base.errors import ScenarioError
 from models.base.yamlio import is_file
 from models.disturbance import RateProfile
 
-__all__ = ["profile_rates"]
+__all__ = ["ProfileRates", "profile_rates"]
 
 _DEG = math.pi / 180.0
 
@@ -119,6 +119,40 @@ def _read_profile(
     return path, t - t[0], rates
 
 
+class ProfileRates:
+    """A profile read and checked once (:func:`profile_rates`), then interpolated at any ticks.
+
+    ``t_last`` is the time of the run's last tick, ``n_ticks`` its ticks (named in the
+    error of a profile shorter than the run without ``repeat``).
+    """
+
+    def __init__(
+        self,
+        prof: RateProfile,
+        scenario_dir: Path,
+        scenario_file: str | Path | None,
+        key: str,
+        t_last: float,
+        n_ticks: int,
+    ) -> None:
+        path, self._t, self._rates = _read_profile(prof, scenario_dir, scenario_file, key)
+        self._span = float(self._t[-1])
+        self._repeat = prof.repeat
+        if not prof.repeat and t_last > self._span * (1.0 + 1e-12) + 1e-12:
+            raise ScenarioError(
+                path,
+                f"{key}.file",
+                f"the profile covers {self._span:g} s but the run needs {t_last:g} s "
+                f"({n_ticks} ticks); lengthen the profile or set {key}.repeat: true",
+            )
+        self._scale = _DEG if prof.units == "dps" else 1.0
+
+    def at(self, t_ticks: np.ndarray) -> dict[str, np.ndarray]:
+        """Profile rates at the times ``t_ticks``, rad/s, per axis (linear interpolation)."""
+        tq = np.mod(t_ticks, self._span) if self._repeat else np.minimum(t_ticks, self._span)
+        return {axis: self._scale * np.interp(tq, self._t, r) for axis, r in self._rates.items()}
+
+
 def profile_rates(
     prof: RateProfile,
     scenario_dir: Path,
@@ -127,19 +161,4 @@ def profile_rates(
     t_ticks: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """Profile rates at the ticks, rad/s, per axis (linear interpolation, optional repeat)."""
-    path, t, rates = _read_profile(prof, scenario_dir, scenario_file, key)
-    span = float(t[-1])
-    needed = float(t_ticks[-1])
-    if prof.repeat:
-        tq = np.mod(t_ticks, span)
-    else:
-        if needed > span * (1.0 + 1e-12) + 1e-12:
-            raise ScenarioError(
-                path,
-                f"{key}.file",
-                f"the profile covers {span:g} s but the run needs {needed:g} s "
-                f"({t_ticks.size} ticks); lengthen the profile or set {key}.repeat: true",
-            )
-        tq = np.minimum(t_ticks, span)
-    scale = _DEG if prof.units == "dps" else 1.0
-    return {axis: scale * np.interp(tq, t, r) for axis, r in rates.items()}
+    return ProfileRates(prof, scenario_dir, scenario_file, key, float(t_ticks[-1]), t_ticks.size).at(t_ticks)

@@ -12,7 +12,6 @@ import numpy as np
 # seeds of drift_urad_per_s, whose expected value is zero).
 from controllers.predict import METRICS as GENERAL_KEYS
 from sim.core.loop_checks import linear_model_stable, low_confidence_reasons
-from sim.core.metrics import axis_metrics, los_error_rad
 from sim.core.runner import SimResult
 from sim.core.trace import AXES
 
@@ -153,28 +152,14 @@ def _no_base(scn) -> bool:
 
 def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
     """metrics.json content for every run of ``res`` (status, per-axis metrics; with
-    ``predict=False`` without the linear model's predictions, which a sweep does not use)."""
+    ``predict=False`` without the linear model's predictions, which a sweep does not use).
+
+    The metrics were accumulated while the run went (``SimResult.metrics``,
+    ``sim.core.metrics_stream``); a run whose metrics overflowed float64 was ended there
+    (``sim.core.runner``)."""
     scn = res.built.scenario
-    n = res.n_done
-    with np.errstate(all="ignore"):  # an overflow is reported as such below, not warned
-        los = los_error_rad(res.quat[:n], res.cmd[:n], scn.control_hz)
-    mt = scn.metrics
-    ok_len = n / scn.control_hz > mt.warmup_s + mt.window_s
-    if ok_len:
-        with np.errstate(all="ignore"):  # an overflow is reported as such below, not warned
-            met = axis_metrics(
-                los,
-                res.signal("w_true")[:n],
-                res.cmd[:n],
-                res.gyro_err[:n],
-                scn.control_hz,
-                mt.warmup_s,
-                mt.window_s,
-                mt.exposure_s,
-            )
+    met = res.metrics
     pred, conf = predictions_with_confidence(res) if predict else ({axis: {} for axis in AXES}, {})
-    if ok_len:
-        _non_finite_is_divergence(res, met)
     out = []
     for i, seed in enumerate(res.seeds):
         if res.status[i] >= 0:
@@ -187,7 +172,7 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
             status = {"status": "ok"}
         axes = {}
         for a, axis in enumerate(AXES):
-            d = {k: float(v[i, a]) for k, v in met.items()} if ok_len and res.status[i] < 0 else {}
+            d = {k: float(v[i, a]) for k, v in met.items()} if met is not None and res.status[i] < 0 else {}
             if d and not math.isfinite(d["rate_noise_ratio"]) and d["gyro_noise_var_dps2"] == 0:
                 del d["rate_noise_ratio"]  # eps_V^2 / sigma^2 is not defined without gyro noise
             if pred[axis]:
@@ -199,31 +184,6 @@ def run_metrics(res: SimResult, predict: bool = True) -> list[dict]:
             run["predicted_confidence"] = {a: {"level": "low", "reasons": r} for a, r in low.items()}
         out.append(run)
     return out
-
-
-def _non_finite_is_divergence(res: SimResult, met: dict[str, np.ndarray]) -> None:
-    """A run that finished but whose metrics are not finite (its signals stayed finite, but
-    their squares or sums overflow float64: a command or a disturbance of 1e300) is not
-    "ok": it ends diverged here, at its last tick, with the metrics named (``res.status``
-    and ``res.reasons`` updated, so every reader of the run agrees)."""
-    for i in range(len(res.seeds)):
-        if res.status[i] >= 0:
-            continue
-        bad = []
-        for k, v in met.items():
-            for a, axis in enumerate(AXES):
-                x = float(v[i, a])
-                if k == "rate_noise_ratio" and float(met["gyro_noise_var_dps2"][i, a]) == 0:
-                    continue  # not defined without gyro noise: left out, not an overflow
-                if not math.isfinite(x):
-                    bad.append(f"{k} ({axis})")
-        if bad:
-            last = max(res.n_done - 1, 0)
-            res.status[i] = last
-            res.reasons[i] = (
-                f"metrics not finite: {', '.join(bad[:4])}{' ...' if len(bad) > 4 else ''}; the run's signals "
-                f"overflow float64 in the metrics (a command, disturbance or gain far beyond the physical range)"
-            )
 
 
 def write_json(path: Path, data: dict) -> None:

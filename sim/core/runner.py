@@ -1,10 +1,19 @@
-"""Run the closed loop of a resolved scenario on a MuJoCo batch (one code path for 1..N runs).
+"""Run the closed loop of a resolved scenario on MuJoCo batches, streaming (one code path for 1..N runs).
 
 The tick order is stated once, in ``sim.core.kernel`` (and ``docs/conventions.md`` §6):
 sample gyro -> denoise -> control law -> hold the drive -> advance physics.  The physics
 is a persistent ``mujoco.batch.Batch`` stepped ``n_sub`` substeps per tick with
 ``stage=mjSTAGE_VEL``, so the sensor data read at tick ``k`` are current at ``t_k`` (not
 one substep old, as after a bare ``mj_step``).  A single run is a batch of one.
+
+Streaming (``docs/architecture.md``, "Streaming"): the seeds run in groups
+(:func:`plan`: at most :data:`GROUP_MAX` seeds, fewer when their random base motion is
+long), each group one batch (``sim.core.batch_loop``), its ticks in chunks of
+:func:`plan`'s ``chunk`` ticks.  Each chunk feeds the metric accumulators
+(``sim.core.metrics_stream``), optionally the LOS-error PSD, the recording of one run
+(a :class:`TraceSink`) and, with ``keep=True``, the whole arrays.  A run draws only from
+its own seed's streams, so the groups and the chunks change no number: the metrics are
+those of the whole arrays (``sim.core.metrics.axis_metrics``; the variances to ~1e-15).
 """
 
 from __future__ import annotations
@@ -13,116 +22,189 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
-import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
 from filters.base import Denoiser
 from models.base.axes import AXES
-from models.base_motion import base_motion
-from models.gimbal import BASE_JOINTS
-from models.gyro_signal import gyro_error
-from sim.core import kernel
+from models.base_motion import BaseMotionStream
+from models.gyro_stream import GyroErrorStream
+from sim.core.batch_loop import CHECK_TICKS, Chunk, Consumer, GroupInputs, command_rows, run_group
 from sim.core.limits import check_run
+from sim.core.metrics_stream import LosStream, MetricsAccumulator, WelchAccumulator
 from sim.core.quiet import quiet_mujoco
 from sim.core.resolve import N_SENSOR, SENSOR_OFFSETS, Resolved
 from sim.core.scenario import Scenario
 from sim.core.trace import RunTrace
 
-__all__ = ["SimResult", "simulate", "command_array", "SENSOR_OFFSETS"]
+__all__ = ["SimResult", "LosPsd", "TraceSink", "simulate", "plan", "command_array", "trace_rows", "SENSOR_OFFSETS"]
+
+#: Seeds per group (one ``mujoco.batch``) at most: enough to amortise the per-tick Python work.
+GROUP_MAX = 64
+#: What a group's length-proportional arrays (random base-motion records) may take, bytes.
+GROUP_BYTES = 256 * 2**20
+#: What a chunk's buffers and the metrics' work arrays on them may take, bytes.
+CHUNK_BYTES = 16 * 2**20
+#: Ticks per chunk, at least and at most (a multiple of ``batch_loop.CHECK_TICKS``).
+CHUNK_MIN, CHUNK_MAX = 256, 16384
+#: Bytes per run per tick of a chunk: the buffers (record, gyro error, base motion) and
+#: the work arrays of the LOS error and the metrics (~48 float64 per run-tick, measured).
+_CHUNK_RUN_TICK = 8 * 48
 
 
 def command_array(scn: Scenario) -> np.ndarray:
     """Rate command ``(n_ticks, 2)`` in rad/s at the ticks (payload-frame axes)."""
-    n = scn.n_ticks
-    t = np.arange(n) / scn.control_hz
-    cmd = np.zeros((n, 2))
-    for s in scn.command.steps:
-        cmd[t >= s.start_s, AXES.index(s.axis)] += math.radians(s.amplitude_dps)
-    for s in scn.command.sines:
-        on = t >= s.start_s
-        cmd[on, AXES.index(s.axis)] += math.radians(s.amplitude_dps) * np.sin(
-            2 * math.pi * s.frequency_hz * (t[on] - s.start_s) + math.radians(s.phase_deg)
-        )
-    return cmd
+    return command_rows(scn, 0, scn.n_ticks)
+
+
+def plan(built: Resolved, n_runs: int, full_record: bool) -> tuple[int, int]:
+    """``(group, chunk)``: seeds per group and ticks per chunk of a batch of ``n_runs``.
+
+    A group holds :data:`GROUP_MAX` seeds at most, and fewer when its random base-motion
+    records (8 bytes per tick per component per seed) would pass :data:`GROUP_BYTES`; a
+    chunk is :data:`CHUNK_BYTES` of buffers for the group (between :data:`CHUNK_MIN` and
+    :data:`CHUNK_MAX` ticks, never more than the run).
+    """
+    scn = built.scenario
+    d = scn.disturbance
+    n_random = len(d.base_rate.random) + len(d.linear_vibration.random)
+    per_seed = 8 * scn.n_ticks * n_random
+    group = max(1, min(GROUP_MAX, n_runs, GROUP_BYTES // per_seed if per_seed else GROUP_MAX))
+    cols = built.layout.n_rec_base + (N_SENSOR if full_record else 0)
+    per_tick = group * (_CHUNK_RUN_TICK + 8 * cols)
+    chunk = max(CHUNK_MIN, min(CHUNK_MAX, CHUNK_BYTES // per_tick))
+    chunk -= chunk % CHECK_TICKS
+    return group, max(CHECK_TICKS, min(chunk, -(-scn.n_ticks // CHECK_TICKS) * CHECK_TICKS))
+
+
+@dataclass
+class LosPsd:
+    """Welch PSD of the LOS error after the warm-up, summed over the runs that finished:
+    ``f (n_freq,)`` Hz, ``total (n_freq, 2)`` µrad²/Hz, ``n_runs``; the mean is ``total / n_runs``."""
+
+    f: np.ndarray
+    total: np.ndarray
+    n_runs: int
+
+
+class TraceSink(Protocol):
+    """Where the recorded run's trace goes, chunk by chunk (``sim.output.recording_stream``)."""
+
+    def add(self, rows: RunTrace, k0: int) -> None:
+        """The rows of ticks ``k0 ..`` (a :class:`RunTrace` of those ticks)."""
+
+    def end(self, n_rec: int) -> None:
+        """The trace is complete: ``n_rec`` ticks were recorded."""
 
 
 @dataclass
 class SimResult:
-    """Raw arrays of a batch run (SI), before metrics.
+    """The outcome of a batch run (SI).
 
-    ``rec`` is ``(n_ticks, runs, n_rec)`` with the ``sim.core.kernel`` column layout; ``status``
-    is -1 for a run that finished, else the tick at which it diverged, with ``reasons``.
+    ``status`` is -1 for a run that finished, else the tick at which it diverged, with
+    ``reasons``; ``n_done`` the ticks simulated (fewer only when every run ended early).
+    ``metrics`` maps each metric of ``sim.core.metrics.axis_metrics`` to ``(runs, 2)``
+    (None: the run was too short for the warm-up and a window).  With ``keep=True`` the
+    whole arrays are kept too: ``rec`` ``(n_ticks, runs, n_rec)`` (the ``sim.core.kernel``
+    column layout), ``gyro_err`` ``(n_ticks, runs, 2)``, ``cmd`` ``(n_ticks, 2)``; else they
+    are None.  ``psd`` is the LOS-error PSD when asked for.
     """
 
     built: Resolved
     seeds: list[int]
-    rec: np.ndarray
-    gyro_err: np.ndarray
-    cmd: np.ndarray
     status: np.ndarray
     reasons: dict[int, str] = field(default_factory=dict)
     n_done: int = 0
+    metrics: dict[str, np.ndarray] | None = None
+    rec: np.ndarray | None = None
+    gyro_err: np.ndarray | None = None
+    cmd: np.ndarray | None = None
+    psd: LosPsd | None = None
+    recording: Path | None = None
+
+    def _arrays(self) -> np.ndarray:
+        if self.rec is None:
+            raise ValueError(
+                "this run kept no arrays (simulated with keep=False: metrics and recording only); "
+                "simulate(..., keep=True) keeps them"
+            )
+        return self.rec
 
     def signal(self, name: str) -> np.ndarray:
         """A recorded signal ``(n_ticks, runs, 2)`` (SI), by name (``w_true``, ``g``, ``yf``, ``drive``)."""
         c = self.built.layout.record[name]
-        return self.rec[:, :, c : c + 2]
+        return self._arrays()[:, :, c : c + 2]
 
     @property
     def quat(self) -> np.ndarray:
         """Payload quaternion ``(n_ticks, runs, 4)`` (w, x, y, z)."""
         c = self.built.layout.quat_col
-        return self.rec[:, :, c : c + 4]
+        return self._arrays()[:, :, c : c + 4]
 
     @property
     def sensors(self) -> np.ndarray:
         """The whole sensor row ``(n_ticks, runs, N_SENSOR)`` of a full record."""
-        return self.rec[:, :, self.built.layout.n_rec_base :]
+        return self._arrays()[:, :, self.built.layout.n_rec_base :]
 
     @property
     def time_s(self) -> np.ndarray:
         """Tick times, s."""
-        return np.arange(self.rec.shape[0]) / self.built.scenario.control_hz
+        return np.arange(self.built.scenario.n_ticks) / self.built.scenario.control_hz
 
-    def trace(self, i: int) -> RunTrace:
-        """The :class:`RunTrace` of run ``i`` (needs a full record)."""
-        nd = self.n_done
-        if self.rec.shape[2] <= self.built.layout.n_rec_base:
+    def trace(self, i: int, n: int | None = None) -> RunTrace:
+        """The :class:`RunTrace` of run ``i``, its first ``n`` ticks (default ``n_done``;
+        needs ``keep=True`` and ``full_record=True``)."""
+        nd = self.n_done if n is None else n
+        rec = self._arrays()
+        if rec.shape[2] <= self.built.layout.n_rec_base:
             raise ValueError("trace() needs simulate(..., full_record=True)")
-        s = self.sensors[:nd, i]
-        w_true = self.signal("w_true")[:nd, i]
-        o = SENSOR_OFFSETS
-        d = np.degrees
-        torque = s[:, o["motor_torque"] : o["motor_torque"] + 2]
-        kk = np.array([self.built.motors[a].k for a in AXES])
-        out = self.signal("drive")[:nd, i]
-        if self.built.scenario.motor.amplifier.mode == "voltage":
-            volt = out
-        else:  # the driver's voltage v = (R/K) tau + K w (dcmotor current mode)
-            rr = np.array([self.built.motors[a].resistance_ohm for a in AXES])
-            volt = rr / kk * out + kk * w_true
-        from sim.core.metrics import los_error_rad
+        los = LosStream(self.built.scenario.control_hz)(self.quat[:nd, i : i + 1], self.cmd[:nd])[:, 0]
+        return trace_rows(self.built, rec[:nd, i], self.cmd[:nd], los, 0, _trace_name(self.built, self.seeds[i]))
 
-        los = los_error_rad(self.quat[:nd, i : i + 1], self.cmd[:nd], self.built.scenario.control_hz)[:, 0]
-        return RunTrace(
-            time_s=self.time_s[: self.n_done],
-            rate_true_dps=d(w_true),
-            gyro_raw_dps=d(self.signal("g")[:nd, i]),
-            gyro_denoised_dps=d(self.signal("yf")[:nd, i]),
-            command_dps=d(self.cmd[: self.n_done]),
-            los_error_urad=los * 1e6,
-            motor_voltage_v=volt,
-            motor_current_a=torque / kk,
-            base_rate_dps=d(s[:, o["base_gyro"] : o["base_gyro"] + 3]),
-            base_pos_m=s[:, o["base_pos"] : o["base_pos"] + 3],
-            base_quat_wxyz=s[:, o["base_quat"] : o["base_quat"] + 4],
-            yoke_quat_wxyz=s[:, o["yoke_quat"] : o["yoke_quat"] + 4],
-            payload_pos_m=s[:, o["payload_pos"] : o["payload_pos"] + 3],
-            payload_quat_wxyz=s[:, o["payload_quat"] : o["payload_quat"] + 4],
-            name=f"{self.built.scenario.name}/{self.built.scenario.denoiser.name}/seed{self.seeds[i]}",
-        )
+
+def _trace_name(built: Resolved, seed: int) -> str:
+    return f"{built.scenario.name}/{built.scenario.denoiser.name}/seed{seed}"
+
+
+def trace_rows(built: Resolved, rec: np.ndarray, cmd: np.ndarray, los: np.ndarray, k0: int, name: str) -> RunTrace:
+    """The :class:`RunTrace` of one run's full-record rows ``rec (c, n_rec)`` at the ticks
+    ``k0 ..``, with the command ``(c, 2)`` and the LOS error ``(c, 2)`` rad of those ticks."""
+    lay = built.layout
+    c = rec.shape[0]
+    s = rec[:, lay.n_rec_base :]
+    o = SENSOR_OFFSETS
+    d = np.degrees
+
+    def sig(nm: str) -> np.ndarray:
+        return rec[:, lay.record[nm] : lay.record[nm] + 2]
+
+    w_true = sig("w_true")
+    torque = s[:, o["motor_torque"] : o["motor_torque"] + 2]
+    kk = np.array([built.motors[a].k for a in AXES])
+    out = sig("drive")
+    if built.scenario.motor.amplifier.mode == "voltage":
+        volt = out
+    else:  # the driver's voltage v = (R/K) tau + K w (dcmotor current mode)
+        rr = np.array([built.motors[a].resistance_ohm for a in AXES])
+        volt = rr / kk * out + kk * w_true
+    return RunTrace(
+        time_s=np.arange(k0, k0 + c) / built.scenario.control_hz,
+        rate_true_dps=d(w_true),
+        gyro_raw_dps=d(sig("g")),
+        gyro_denoised_dps=d(sig("yf")),
+        command_dps=d(cmd),
+        los_error_urad=los * 1e6,
+        motor_voltage_v=np.array(volt),
+        motor_current_a=torque / kk,
+        base_rate_dps=d(s[:, o["base_gyro"] : o["base_gyro"] + 3]),
+        base_pos_m=s[:, o["base_pos"] : o["base_pos"] + 3].copy(),
+        base_quat_wxyz=s[:, o["base_quat"] : o["base_quat"] + 4].copy(),
+        yoke_quat_wxyz=s[:, o["yoke_quat"] : o["yoke_quat"] + 4].copy(),
+        payload_pos_m=s[:, o["payload_pos"] : o["payload_pos"] + 3].copy(),
+        payload_quat_wxyz=s[:, o["payload_quat"] : o["payload_quat"] + 4].copy(),
+        name=name,
+    )
 
 
 def simulate(
@@ -133,8 +215,13 @@ def simulate(
     denoiser: Denoiser | None = None,
     nthread: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    keep: bool = True,
+    record: tuple[int, TraceSink] | None = None,
+    psd: bool = False,
+    chunk: int | None = None,
+    group: int | None = None,
 ) -> SimResult:
-    """Run the closed loop for one run per seed, as one batch.
+    """Run the closed loop for one run per seed.
 
     Parameters
     ----------
@@ -143,26 +230,82 @@ def simulate(
     seeds
         One seed per run (run ``i`` draws only from streams of ``seeds[i]``).
     full_record
-        Also record the whole sensor row (poses, base rate, motor torque) for traces and
-        recordings.
+        Keep the whole sensor row (poses, base rate, motor torque) in ``rec`` for traces
+        (with ``keep``).
     denoiser
         A denoiser instance (default: the scenario's).
+    keep
+        Keep the whole arrays (``rec``, ``gyro_err``, ``cmd``): memory grows with ticks x
+        runs.  ``False`` streams: metrics, PSD and recording only, in bounded memory.
+    record
+        ``(i, sink)``: run ``i``'s trace goes to ``sink`` as the run goes (:class:`TraceSink`).
+    psd
+        Accumulate the LOS-error PSD (``SimResult.psd``).
+    chunk, group
+        Ticks per chunk and seeds per group (default :func:`plan`); they change no number.
     """
     # MuJoCo's own warning handler prints to stdout and appends to MUJOCO_LOG.TXT in the
     # working folder (outside the output folder); its warnings end the run through the
-    # batch's counters instead (_InstabilityWatch), so the text is dropped here
+    # batch's counters instead (batch_loop._InstabilityWatch), so the text is dropped here
     with quiet_mujoco():
-        return _simulate(built, seeds, full_record, denoiser, nthread, progress)
+        return _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, record, psd, chunk, group)
 
 
-def _simulate(
-    built: Resolved,
-    seeds: Sequence[int],
-    full_record: bool,
-    denoiser: Denoiser | None,
-    nthread: int | None,
-    progress: Callable[[int, int], None] | None,
-) -> SimResult:
+class _Keep(Consumer):
+    """Copies each chunk into the whole arrays (``keep=True``), runs ``g0 ..`` of the batch."""
+
+    def __init__(self, rec: np.ndarray, gerr: np.ndarray, cmd: np.ndarray, g0: int) -> None:
+        self.rec, self.gerr, self.cmd, self.g0 = rec, gerr, cmd, g0
+
+    def add(self, c: Chunk) -> None:
+        r = slice(c.k0, c.k0 + c.n)
+        g = slice(self.g0, self.g0 + c.rec.shape[1])
+        self.rec[r, g] = c.rec[:, :, : self.rec.shape[2]]
+        self.gerr[r, g] = c.gerr
+        self.cmd[r] = c.cmd
+
+
+class _Metrics(Consumer):
+    def __init__(self, acc: MetricsAccumulator, w_col: int, welch: WelchAccumulator | None) -> None:
+        self.acc, self.w_col, self.welch = acc, w_col, welch
+
+    def add(self, c: Chunk) -> None:
+        with np.errstate(all="ignore"):  # an overflow is reported as such (non-finite metrics), not warned
+            self.acc.add(c.k0, c.los, c.rec[:, :, self.w_col : self.w_col + 2], c.cmd, c.gerr)
+            if self.welch is not None:
+                self.welch.add(c.k0, c.los)
+
+
+class _Feed(Consumer):
+    """Run ``i``'s rows to a :class:`TraceSink`, up to the tick it ended at; the last chunk is
+    held back until :meth:`end` (the metrics may end the run at its last tick)."""
+
+    def __init__(self, built: Resolved, i: int, sink: TraceSink, name: str) -> None:
+        self.built, self.i, self.sink, self.name = built, i, sink, name
+        self.pending: RunTrace | None = None
+        self.k0 = 0
+
+    def add(self, c: Chunk) -> None:
+        st = int(c.status[self.i])
+        stop = c.n if st < 0 else max(0, min(c.n, st - c.k0))
+        if stop == 0:
+            return
+        rows = trace_rows(self.built, c.rec[:stop, self.i], c.cmd[:stop], c.los[:stop, self.i], c.k0, self.name)
+        if self.pending is not None:
+            self.sink.add(self.pending, self.k0)
+        self.pending, self.k0 = rows, c.k0
+
+    def end(self, n_rec: int) -> None:
+        if self.pending is not None and n_rec > self.k0:
+            keep = n_rec - self.k0
+            p = self.pending
+            cut = {f: getattr(p, f)[:keep] for f in p.__dataclass_fields__ if f not in ("name", "meta")}
+            self.sink.add(RunTrace(**cut, name=p.name, meta=p.meta), self.k0)
+        self.pending = None
+        self.sink.end(n_rec)
+
+
+def _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, record, psd, chunk, group) -> SimResult:
     scn = built.scenario
     seeds = [int(s) for s in seeds]
     n = len(seeds)
@@ -170,170 +313,104 @@ def _simulate(
     if denoiser is not None:
         built = built.with_denoiser(denoiser)
     lay = built.layout
-    check_run(built, n, full_record)  # refused up front (the memory with its estimate); a batch may be
-    # part of a larger one (compare's tasks), so output.record_seed_index is sim.api.simulate's to check
-    gerr = np.ascontiguousarray(gyro_error(built.gyro, seeds, n_ticks, scn.physics_hz, scn.control_hz))
-    scen_dir = built.file.parent if built.file is not None else Path.cwd()
-    bm = base_motion(scn.disturbance, seeds, n_ticks, scn.control_hz, scen_dir, built.file)
-    base = np.ascontiguousarray(np.concatenate([bm.velocity_m_s, bm.rate_rad_s], axis=2))
-    cmd = command_array(scn)
-    m = built.model
-    b = mjbatch.Batch(m, n, nthread=nthread or min(2, n), persistent=True)
-    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-    qvel = b.bind("qvel")
-    for j, jn in enumerate(BASE_JOINTS):
-        qvel[:, m.joint(jn).dofadr[0]] = base[0, :, j]
-    b.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
-    sens = b.bind("sensordata")
-    ctrl = b.bind("ctrl")
-    p = lay.params(math.radians(scn.metrics.divergence_rate_dps))
-    arrays = lay.arrays()
-    s = np.zeros((n, 2, lay.n_state))
-    iv = np.zeros(kernel.IV_MOTOR + 2 + len(BASE_JOINTS), dtype=np.int64)
-    iv[kernel.IV_GYRO] = SENSOR_OFFSETS["gyro"]
-    iv[kernel.IV_QUAT] = SENSOR_OFFSETS["payload_quat"]
-    iv[kernel.IV_TRUE] = SENSOR_OFFSETS["rate_true"]
-    iv[kernel.IV_NBASE] = len(BASE_JOINTS)
-    for a, axis in enumerate(AXES):
-        iv[kernel.IV_MOTOR + a] = m.actuator(f"motor_{axis}").id
-    for j, jn in enumerate(BASE_JOINTS):
-        iv[kernel.IV_MOTOR + 2 + j] = m.actuator(f"servo_{jn}").id
-    nrec = lay.n_rec_base + (N_SENSOR if full_record else 0)
-    rec = np.zeros((n_ticks, n, nrec))
+    # refused up front (the memory with its estimate); a batch may be part of a larger one
+    # (compare's tasks), so output.record_seed_index is sim.api.simulate's to check
+    check_run(built, n, full_record and keep)
+    g_size, c_size = plan(built, n, full_record and keep)
+    group, chunk = group or g_size, chunk or c_size
+    if chunk < CHECK_TICKS or chunk % CHECK_TICKS or group < 1:
+        raise ValueError(f"chunk: a positive multiple of {CHECK_TICKS} ticks, group >= 1; got {chunk}, {group}")
+    nrec_full = lay.n_rec_base + N_SENSOR
+    nrec_keep = lay.n_rec_base + (N_SENSOR if full_record else 0)
+    kept = (np.zeros((n_ticks, n, nrec_keep)), np.zeros((n_ticks, n, 2)), np.zeros((n_ticks, 2))) if keep else None
     status = np.full(n, -1, dtype=np.int64)
-    sig = np.zeros((n, 2, len(lay.signal)))
     reasons: dict[int, str] = {}
-    stage = int(mujoco.mjtStage.mjSTAGE_VEL)
-    n_sub = scn.n_sub
-    # the batch's own C entry point: Batch.step() adds ~1.8 us of Python argument checks
-    # per call; its failures are still reported through status/error() and raised below
-    step = b._b.step
-    mod = kernel.kernels(lay)
-    args = (sens, ctrl, p, s, gerr, cmd, base, iv, sig, rec, status, *arrays)
-    py = lay.python_block
-    if py is None:
-        tick = kernel.compiled(mod.tick, 0, *args)
-    else:
-        den = denoiser if denoiser is not None else built.new_denoiser()
-        den.reset(n, 2)
-        sense = kernel.compiled(mod.sense, 0, *args)
-        actuate = kernel.compiled(mod.actuate, 0, *args)
-        g_col, yf_col = lay.signal["g"], lay.signal["yf"]
-        u_view = s[:, :, lay.prev["drive_prev"]] if den.needs_input and "drive_prev" in lay.prev else None
-        if den.needs_input and u_view is None:
-            u_view = np.zeros((n, 2))
-    watch = _InstabilityWatch(b, scn.control_hz, rec, lay.record["drive"], base)
-    live: np.ndarray | None = None  # ids still running (None: all)
-    n_dead = 0
-    k = 0
-    k_done = n_ticks
-    chunk = 32  # ticks between the checks of MuJoCo's warnings (their tick is known to within it)
-    while k < n_ticks:
-        k0, k1 = k, min(n_ticks, k + chunk)
-        try:
-            if py is None:
-                while k < k1:
-                    tick(k, *args)
-                    if step(live, n_sub, stage):
-                        b._check(live, 1)
-                    k += 1
-            else:
-                while k < k1:
-                    sense(k, *args)
-                    sig[:, :, yf_col] = den.step(np.ascontiguousarray(sig[:, :, g_col]), u_view)
-                    actuate(k, *args)
-                    if step(live, n_sub, stage):
-                        b._check(live, 1)
-                    k += 1
-        except mjbatch.SimulationError as exc:
-            # the failed runs kept their state; every other run completed tick k's step,
-            # so the loop goes on at k + 1 for them
-            for i in (int(x) for x in exc.ids):
-                if status[i] < 0:
-                    status[i] = k
-                    reasons[i] = f"MuJoCo: {b.error(i)}"
-            k += 1
-        watch.check(k0, k, status, reasons)
-        dead = status >= 0
-        for i in np.nonzero(dead)[0]:
-            if int(i) not in reasons:
-                reasons[int(i)] = (
-                    f"payload rate beyond metrics.divergence_rate_dps "
-                    f"({scn.metrics.divergence_rate_dps:g} deg/s) or non-finite "
-                    f"at t = {status[i] / scn.control_hz:.4f} s"
-                )
-        if dead.all():
-            k_done = k
-            break
-        if int(dead.sum()) != n_dead:  # stop stepping the runs that ended
-            n_dead = int(dead.sum())
-            live = np.nonzero(~dead)[0].astype(np.int32)
+    metrics: dict[str, np.ndarray] = {}
+    psd_total: LosPsd | None = None
+    mt = scn.metrics
+    n_groups = -(-n // group)
+    n_done = 0
+    scen_dir = built.file.parent if built.file is not None else Path.cwd()
+    for gi, g0 in enumerate(range(0, n, group)):
+        gs = seeds[g0 : g0 + group]
+        g = len(gs)
+        acc = MetricsAccumulator(g, n_ticks, scn.control_hz, mt.warmup_s, mt.window_s, mt.exposure_s)
+        welch = WelchAccumulator(g, n_ticks, scn.control_hz, mt.warmup_s) if psd else None
+        cons: list[Consumer] = [_Metrics(acc, lay.record["w_true"], welch)]
+        feed = None
+        if record is not None and g0 <= record[0] < g0 + g:
+            feed = _Feed(built, record[0] - g0, record[1], _trace_name(built, seeds[record[0]]))
+            cons.append(feed)
+        if kept is not None:
+            cons.append(_Keep(*kept, g0))
+        los = LosStream(scn.control_hz)
+        inputs = GroupInputs(
+            gyro=GyroErrorStream(built.gyro, gs, n_ticks, scn.physics_hz, scn.control_hz),
+            base=BaseMotionStream(scn.disturbance, gs, n_ticks, scn.control_hz, scen_dir, built.file),
+            los=lambda rec, cmd, los=los, qc=lay.quat_col: los(rec[:, :, qc : qc + 4], cmd),
+            consumers=cons,
+        )
+        cb = None
         if progress is not None:
-            progress(k, n_ticks)
-    return SimResult(built, seeds, rec, gerr, cmd, status, reasons, n_done=k_done)
+
+            def cb(k: int, gi: int = gi) -> None:
+                progress((gi * n_ticks + k) // n_groups, n_ticks)
+
+        full = feed is not None or (keep and full_record)
+        st, rs, k_done = run_group(
+            built,
+            g,
+            inputs,
+            chunk=chunk,
+            n_rec=nrec_full if full else lay.n_rec_base,
+            denoiser=denoiser,
+            nthread=nthread,
+            progress=cb,
+        )
+        n_done = max(n_done, k_done)
+        met = None
+        if k_done / scn.control_hz > mt.warmup_s + mt.window_s:
+            met = acc.finish()
+            _non_finite_is_divergence(met, st, rs, k_done)
+        if feed is not None:
+            i = record[0] - g0
+            feed.end(k_done if st[i] < 0 else min(k_done, int(st[i])))
+        status[g0 : g0 + g] = st
+        reasons.update({g0 + i: r for i, r in rs.items()})
+        if met is not None:
+            for k, v in met.items():
+                metrics.setdefault(k, np.full((n, 2), np.nan))[g0 : g0 + g] = v
+        if welch is not None and (p := welch.finish()) is not None:
+            ok = st < 0
+            if psd_total is None:
+                psd_total = LosPsd(welch.f, np.zeros((p.shape[0], 2)), 0)
+            psd_total.total += p[:, ok].sum(axis=1)
+            psd_total.n_runs += int(ok.sum())
+    res = SimResult(built, seeds, status, reasons, n_done, metrics or None, psd=psd_total)
+    if kept is not None:
+        res.rec, res.gyro_err, res.cmd = kept
+    return res
 
 
-#: MuJoCo's warnings that mean the simulation blew up (``mjtWarning``: bad qpos, qvel, qacc
-#: and ctrl, the contiguous range mjWARN_BADQPOS..mjWARN_BADCTRL); MuJoCo then resets that
-#: simulation to the model's initial state and goes on, so a run that raised one is over
-#: (diverged), not "ok" from zeros.
-_BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL) + 1)
-
-
-class _InstabilityWatch:
-    """Ends a run whose MuJoCo simulation raised an instability warning.
-
-    MuJoCo does not raise on a blow-up: it warns, and for a bad position, velocity or
-    acceleration resets the simulation to the model's initial state (for a bad control it
-    zeroes the controls) and goes on.  The batch's per-simulation warning counters
-    (``Batch.warning``, ``(nsim, mjNWARNING, 2)``: last info, count) are read once per
-    chunk of ticks, not per tick (the per-tick budget), so the run ends at the chunk's first
-    tick, with the interval in its reason; the interval is narrowed, after a reset, by the
-    simulation's clock, which restarted at zero at the last reset (a reset also clears the
-    counters, so repeated resets count once), and for a bad control it is exact: the first
-    tick of the chunk whose motor drive or base-servo command is NaN, Inf or beyond
-    MuJoCo's ``mjMAXVAL`` (1e10).
-    """
-
-    _MAXVAL = 1e10
-
-    def __init__(self, b: mjbatch.Batch, control_hz: float, rec: np.ndarray, drive_col: int, base: np.ndarray) -> None:
-        self._warn = b.warning
-        self._time = b.bind("time")
-        self._hz = float(control_hz)
-        self._rec, self._drive, self._base = rec, drive_col, base
-        self._seen = self._warn[:, _BAD_WARNINGS, 1].copy()
-
-    def _tick(self, i: int, k0: int, k: int, ctrl: bool) -> tuple[int, int]:
-        """The ticks ``(first, last)`` between which run ``i`` became unstable in ``k0 .. k-1``."""
-        if ctrl:
-            u = np.concatenate([self._rec[k0:k, i, self._drive : self._drive + 2], self._base[k0:k, i]], axis=1)
-            bad = np.nonzero(~(np.abs(u) <= self._MAXVAL).all(axis=1))[0]
-            if bad.size:
-                return k0 + int(bad[0]), k0 + int(bad[0])
-        t = float(self._time[i])
-        if t < (k - 0.5) / self._hz:  # the clock restarted at zero at the last reset
-            return k0, max(k0, min(k - 1, k - math.ceil(t * self._hz - 1e-9)))
-        return k0, k - 1
-
-    def check(self, k0: int, k: int, status: np.ndarray, reasons: dict[int, str]) -> None:
-        """Mark every live run whose bad-state warnings rose in ticks ``k0 .. k-1`` diverged."""
-        counts = self._warn[:, _BAD_WARNINGS, 1]
-        rose = np.nonzero((counts > self._seen).any(axis=1) & (status < 0))[0]
-        if rose.size == 0:
-            return
-        for i in (int(x) for x in rose):
-            w = int(np.argmax(counts[i] > self._seen[i]))
-            name = mujoco.mjtWarning(_BAD_WARNINGS.start + w).name
-            what = name.removeprefix("mjWARN_BAD").lower()
-            index = int(self._warn[i, _BAD_WARNINGS.start + w, 0])
-            first, last = self._tick(i, k0, k, what == "ctrl")
-            status[i] = first
-            done = "reset it" if what != "ctrl" else "zeroed the controls"
-            t0, t1 = first / self._hz, last / self._hz
-            when = f"at t = {t0:.4f} s" if first == last else f"between t = {t0:.4f} and {t1:.4f} s"
+def _non_finite_is_divergence(met: dict[str, np.ndarray], status: np.ndarray, reasons: dict[int, str], n_done: int):
+    """A run that finished but whose metrics are not finite (its signals stayed finite, but
+    their squares or sums overflow float64: a command or a disturbance of 1e300) is not
+    "ok": it ends diverged here, at its last tick, with the metrics named (``status`` and
+    ``reasons`` updated, so every reader of the run agrees)."""
+    for i in range(status.size):
+        if status[i] >= 0:
+            continue
+        bad = []
+        for k, v in met.items():
+            for a, axis in enumerate(AXES):
+                x = float(v[i, a])
+                if k == "rate_noise_ratio" and float(met["gyro_noise_var_dps2"][i, a]) == 0:
+                    continue  # not defined without gyro noise: left out, not an overflow
+                if not math.isfinite(x):
+                    bad.append(f"{k} ({axis})")
+        if bad:
+            status[i] = max(n_done - 1, 0)
             reasons[i] = (
-                f"MuJoCo: NaN, Inf or huge value in {what} (index {index}, {name}): the simulation "
-                f"became unstable {when} and MuJoCo {done}"
+                f"metrics not finite: {', '.join(bad[:4])}{' ...' if len(bad) > 4 else ''}; the run's signals "
+                f"overflow float64 in the metrics (a command, disturbance or gain far beyond the physical range)"
             )
-        self._seen = counts.copy()
