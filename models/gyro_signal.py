@@ -41,6 +41,8 @@ from models.gyro import AXES, ARNoise, GyroConfig, IEEENoise, resolve_gyro
 from models.rng import stream
 
 __all__ = [
+    "RecordPlan",
+    "record_plan",
     "GyroSignal",
     "gyro_signal",
     "apply_output",
@@ -346,6 +348,52 @@ def gyro_error(
     constants early, so its remnant is below 1e-17 relative.
     """
     cfg = resolve_gyro(cfg)
+    pl = record_plan(cfg, max(n_ticks, 1), physics_hz, control_hz)
+    n_runs = len(seeds)
+    out = np.zeros((n_ticks, n_runs, 2))
+    if n_ticks == 0 or n_runs == 0:
+        return out
+    m_tick = pl.m_tick(0, n_ticks)
+    m_lo, n_cal = pl.m_lo, pl.n_cal
+    i_samples = np.arange(m_lo, pl.m_hi + 1) + pl.n_neg
+    for r, seed in enumerate(seeds):
+        for ax, axis in enumerate(AXES):
+            e = _output_noise(cfg, int(seed), axis, pl.n_neg, pl.n_pos, pl.fo)
+            if pl.lp is not None:
+                e = signal.lfilter(pl.lp[0], pl.lp[1], e)
+            g = e[i_samples] + pl.bias[ax]
+            if n_cal:
+                g -= g[-n_cal - m_lo : -m_lo].mean()
+            out[:, r, ax] = g[m_tick - m_lo]
+    return out
+
+
+@dataclass(frozen=True)
+class RecordPlan:
+    """The output-grid record :func:`gyro_error` makes for ``n_ticks`` ticks (its Notes):
+    output samples ``m = -n_neg ... n_pos - 1`` generated (``n_neg`` includes the low-pass
+    warm-up), ``m_lo ... m_hi`` used (the ticks' samples and the calibration's ``m =
+    -n_cal ... -1``), the low-pass ``(b, a)`` at the output rate ``fo``, the bias (rad/s)."""
+
+    fo: float
+    fc: float
+    latency_s: float
+    n_cal: int
+    m_lo: int
+    m_hi: int
+    n_neg: int
+    n_pos: int
+    lp: tuple[np.ndarray, np.ndarray] | None
+    bias: np.ndarray
+
+    def m_tick(self, k0: int, k1: int) -> np.ndarray:
+        """The output sample each tick ``k0 .. k1 - 1`` sees (step 5 of :func:`gyro_error`)."""
+        return np.floor(np.arange(k0, k1) * (self.fo / self.fc) - self.latency_s * self.fo + _TOL).astype(np.int64)
+
+
+def record_plan(cfg: GyroConfig, n_ticks: int, physics_hz: float, control_hz: float) -> RecordPlan:
+    """The :class:`RecordPlan` of ``cfg`` (resolved) for ``n_ticks >= 1`` ticks, after the
+    checks of the rates (the ``ValueError`` of :func:`gyro_error`)."""
     fp, fc = float(physics_hz), float(control_hz)
     fo = float(cfg.output_hz or fc)
     _ratio(fp, fc, "physics_hz / control_hz")
@@ -355,37 +403,23 @@ def gyro_error(
         _ratio(cfg.white_hold_s, 1.0 / fp, "white_hold_s / physics step")
     if isinstance(cfg.noise, ARNoise):
         _ratio(fp, cfg.noise.sample_hz, "physics_hz / noise.sample_hz")
-    n_runs = len(seeds)
-    out = np.zeros((n_ticks, n_runs, 2))
-    if n_ticks == 0 or n_runs == 0:
-        return out
-
-    m_tick = np.floor(np.arange(n_ticks) * (fo / fc) - cfg.latency_s * fo + _TOL).astype(np.int64)
+    first, last = (
+        int(np.floor(np.array([k]) * (fo / fc) - cfg.latency_s * fo + _TOL).astype(np.int64)[0])
+        for k in (0, n_ticks - 1)
+    )
     n_cal = 0
     if cfg.startup_calibration_s > 0.0:
         n_cal = max(1, round(cfg.startup_calibration_s * fo))
-    m_lo = min(int(m_tick[0]), -n_cal)
-    m_hi = max(int(m_tick[-1]), -1) if n_cal else int(m_tick[-1])  # the calibration needs m = -1
-
+    m_lo = min(first, -n_cal)
+    m_hi = max(last, -1) if n_cal else last  # the calibration needs m = -1
     lp = None
     n_warm = 0
     if cfg.bandwidth_hz is not None:
         lp = noise.lowpass2(cfg.bandwidth_hz, cfg.bandwidth_damping, fo, "zoh")
         n_warm = warmup_samples(cfg.bandwidth_hz, cfg.bandwidth_damping, fo)
     n_neg, n_pos = max(n_warm - m_lo, 0), max(m_hi + 1, 0)
-    i_samples = np.arange(m_lo, m_hi + 1) + n_neg
     bias = np.asarray(cfg.bias_dps) * _DEG
-
-    for r, seed in enumerate(seeds):
-        for ax, axis in enumerate(AXES):
-            e = _output_noise(cfg, int(seed), axis, n_neg, n_pos, fo)
-            if lp is not None:
-                e = signal.lfilter(lp[0], lp[1], e)
-            g = e[i_samples] + bias[ax]
-            if n_cal:
-                g -= g[-n_cal - m_lo : -m_lo].mean()
-            out[:, r, ax] = g[m_tick - m_lo]
-    return out
+    return RecordPlan(fo, fc, cfg.latency_s, n_cal, m_lo, m_hi, n_neg, n_pos, lp, bias)
 
 
 def warmup_samples(bandwidth_hz: float | None, damping: float, output_hz: float) -> int:
