@@ -112,16 +112,22 @@ def simulate(
     *,
     full_record: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    keep: bool = True,
 ) -> Run:
-    """Run the closed loop as one batch and return a :class:`Run`.
+    """Run the closed loop and return a :class:`Run`.
 
     ``seeds``: ``None`` runs the scenario's ``seed``; an int ``n`` runs ``seed .. seed+n-1``
-    (``losim run --seeds n``); a sequence runs exactly those seeds.  ``full_record`` also
-    records the poses, base motion and motor torque (needed by :meth:`Run.trace` and by
-    :func:`write` when the scenario writes a recording).  ``progress(k, n)`` is called
-    every few dozen ticks with the ticks done (``sim.output.progress.RunProgress``).
-    A batch that cannot fit in the machine's memory is refused first
-    (:class:`ScenarioError`, ``sim.core.limits``).
+    (``losim run --seeds n``); a sequence runs exactly those seeds.  ``full_record``
+    records run ``output.record_seed_index`` to a recording as the run goes (for
+    :func:`write`, when the scenario's ``output.recording`` is on) and, with ``keep``, keeps
+    the poses, base motion and motor torque of every run (for :meth:`Run.trace`).
+    ``keep`` (default) keeps the whole arrays (:attr:`Run.los_error_urad`,
+    :meth:`Run.signal_dps`): memory grows with ticks x runs; ``keep=False`` streams, as the
+    command line does: metrics and recording in memory that does not grow with the run
+    (``docs/architecture.md``, "Streaming").  ``progress(k, n)`` is called every few
+    dozen ticks with the ticks done (``sim.output.progress.RunProgress``).  A batch that
+    cannot fit in the machine's memory is refused first (:class:`ScenarioError`,
+    ``sim.core.limits``).
     """
     from sim.core.runner import simulate as _simulate
 
@@ -140,8 +146,27 @@ def simulate(
             raise ValueError("simulate(seeds=[]) : give at least one seed")
     from sim.core.scenario_checks import check_record_index
 
-    check_record_index(resolved.scenario, len(seeds), resolved.file)  # the recorded run is in the batch
-    return Run(_simulate(resolved, seeds, full_record=full_record, progress=progress))
+    scn = resolved.scenario
+    check_record_index(scn, len(seeds), resolved.file)  # the recorded run is in the batch
+    writer = record = None
+    if full_record and scn.output.recording:
+        from sim.output.recording_stream import temp_recording
+
+        writer = temp_recording(scn, 1)
+        record = (scn.output.record_seed_index, writer.sink(scn.denoiser.name, scn.n_ticks))
+    try:
+        res = _simulate(resolved, seeds, full_record=full_record and keep, progress=progress, keep=keep, record=record)
+        if writer is not None:
+            from sim.output.recording_stream import forget_on_collect
+
+            res.recording = writer.close()
+            res.recorded = True
+            forget_on_collect(res, res.recording)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    return Run(res)
 
 
 def predict(resolved: Resolved) -> Prediction:
@@ -163,20 +188,19 @@ def predict(resolved: Resolved) -> Prediction:
 
 def write(run: Run, out_dir: str | Path) -> Path:
     """Write ``out_dir/metrics.json`` (:meth:`Run.metrics_dict`) and, when the scenario's
-    ``output.recording`` is on, ``out_dir/recording.rrd``, atomically (a hidden temporary
-    folder beside ``out_dir`` replaces it when everything is written), as ``losim run``
-    does.  Return ``out_dir``."""
-    from dataclasses import replace
-
+    ``output.recording`` is on, ``out_dir/recording.rrd`` (written while the run went:
+    :func:`simulate` with ``full_record=True``), atomically (a hidden temporary folder beside
+    ``out_dir`` replaces it when everything is written), as ``losim run`` does.  Return
+    ``out_dir``."""
     from sim.core.atomic import atomic_dir
     from sim.core.results import write_json
-    from sim.output.recording import write_recording
+    from sim.output.recording_stream import place_recording
 
     out = Path(out_dir)
     check_out_dir(out)
     res = run.result
     scn = run.scenario
-    if scn.output.recording and res.rec.shape[2] <= res.built.layout.n_rec_base:
+    if scn.output.recording and not res.recorded:
         raise ValueError(
             "write(): the scenario records (output.recording) but the run has no full record; "
             "simulate(..., full_record=True) or set output.recording=false"
@@ -184,13 +208,10 @@ def write(run: Run, out_dir: str | Path) -> Path:
     doc = run.metrics_dict()
     with atomic_dir(out) as tmp:
         write_json(tmp / "metrics.json", doc)
-        if scn.output.recording:
-            i = scn.output.record_seed_index  # inside the batch (checked by simulate)
-            # a diverged run is recorded up to (not including) the tick it diverged at:
-            # that tick and the ones after it hold non-finite or blank (zero) rows
-            n_rec = res.n_done if res.status[i] < 0 else min(res.n_done, int(res.status[i]))
-            if n_rec > 1:
-                write_recording(tmp / "recording.rrd", {scn.denoiser.name: replace(res, n_done=n_rec).trace(i)})
+        # a diverged run was recorded up to (not including) the tick it diverged at; a run
+        # that ended within its first two ticks has no recording
+        if scn.output.recording and res.recording is not None:
+            place_recording(res.recording, tmp / "recording.rrd")
     return out
 
 
@@ -382,6 +403,11 @@ class Run:
         return self.result.time_s[: self.result.n_done]
 
     @property
+    def kept(self) -> bool:
+        """Whether the whole arrays were kept (``simulate(..., keep=True)``)."""
+        return self.result.rec is not None
+
+    @property
     def status(self) -> tuple[str, ...]:
         _ = self._runs  # the metrics may end a run (non-finite metrics are a divergence)
         return tuple("ok" if s < 0 else "diverged" for s in self.result.status)
@@ -402,7 +428,8 @@ class Run:
         from sim.core.metrics import los_error_rad
 
         n = self.result.n_done
-        return los_error_rad(self.result.quat[:n], self.result.cmd[:n], self.scenario.control_hz) * 1e6
+        quat = self.result.quat  # raises for a run that kept no arrays
+        return los_error_rad(quat[:n], self.result.cmd[:n], self.scenario.control_hz) * 1e6
 
     def signal_dps(self, name: str) -> np.ndarray:
         """A recorded rate signal ``(n, runs, 2)`` in deg/s: ``w_true`` (payload inertial

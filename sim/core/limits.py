@@ -9,10 +9,10 @@ Two kinds:
   defined here but checked by the schema (:mod:`sim.core.scenario_checks`), before any tick
   is counted;
 * **memory**: :func:`estimate_run_bytes` is the one place that says what a batch needs
-  (the runner holds every tick of every run in memory until the metrics are computed;
-  when it streams, only this function changes), and :func:`check_run` refuses a run whose
-  estimate exceeds :data:`MEMORY_FRACTION` of the memory the machine has available
-  (``MemAvailable`` of ``/proc/meminfo``, else the physical memory).
+  (the runner streams: what grows with the run's length is listed there), and
+  :func:`check_run` refuses a run whose estimate exceeds :data:`MEMORY_FRACTION` of the
+  memory the machine has available (``MemAvailable`` of ``/proc/meminfo``, else the
+  physical memory).
 
 Each refusal is a :class:`~models.base.errors.ScenarioError` naming the file, the key that
 makes the run big, the estimate or the cap, and what the machine has.
@@ -49,11 +49,11 @@ MAX_LATENCY_TICKS = 64
 MEMORY_FRACTION = 0.8
 
 # bytes, measured on quickstart-like scenarios (tracemalloc and peak RSS), rounded up:
-_FIXED = 128 * 2**20  # the prediction's grids, MuJoCo's batch, the kernel's buffers
-_PER_RUN_TICK = 8 * (2 + 6 + 12 + 64)  # gyro error, base motion (+ its synthesis), metrics' work arrays
-_PER_TICK = 16 + 1024  # the command; the recorded run's trace and its rerun columns (if recording)
-_PER_NOISE_SAMPLE = 128  # the gyro error's synthesis per output sample (one run and axis at a time)
-_RRD_PER_TICK = 640  # recording.rrd of one run on disk (measured 350-520 B per tick)
+_FIXED = 128 * 2**20  # the prediction's grids, the kernel's buffers, the recording's writer
+_PER_SIM = 2 * 2**20  # one simulation of a MuJoCo batch (its arena is touched only in part)
+_PER_RUN = 4096  # a run's metrics, status and reason, kept for the summary
+_PER_NOISE_SAMPLE = 128  # the synthesis of a gyro output sample before t = 0 (one run and axis at a time)
+_RRD_PER_TICK = 640  # recording.rrd of one run on disk at every tick (measured 350-520 B per tick)
 
 
 def _gib(x: float) -> str:
@@ -102,33 +102,48 @@ class MemoryEstimate:
     n_runs: int
 
 
-def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
-    """The peak memory of :func:`sim.core.runner.simulate` and the metrics and recording after
-    it, for ``n_runs`` runs of the resolved scenario ``built`` (``sim.core.resolve.Resolved``).
+def estimate_run_bytes(built, n_runs: int, full_record: bool, keep: bool = False) -> MemoryEstimate:
+    """The peak memory of :func:`sim.core.runner.simulate` (and the recording written while it
+    runs), for ``n_runs`` runs of the resolved scenario ``built`` (``sim.core.resolve.Resolved``).
 
-    Today every tick is held: the record ``(ticks, runs, columns)``, the gyro error and the
-    base motion per run, the metrics' work arrays, the recorded run's trace; the gyro error
-    is synthesised at the gyro output rate over the run, its start-up calibration and its
-    latency, one run and axis at a time (``models.gyro_signal.gyro_error``).
+    The run streams (``docs/architecture.md``, "Streaming"): the seeds go in groups of
+    :func:`sim.core.runner.plan`'s size, the ticks in chunks, so what is held grows with the
+    run's length only through the random base-motion records of a group (8 bytes per tick,
+    component and seed, and their FFT synthesis), the open windows of the metrics
+    (``metrics.window_s``) and the gyro error's history before ``t = 0`` (start-up
+    calibration, latency, low-pass warm-up); ``keep=True`` (the library's default) holds
+    the whole arrays besides: the record ``(ticks, runs, columns)``, the gyro error and the
+    command.
     """
     from sim.core.resolve import N_SENSOR
+    from sim.core.runner import CHUNK_BYTES, plan
 
     scn = built.scenario
     n = int(scn.n_ticks)
     fc = float(scn.control_hz)
-    cols = built.layout.n_rec_base + (N_SENSOR if full_record else 0)
-    per_tick = _PER_TICK if scn.output.recording else 16
-    run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols))
+    group, chunk = plan(built, n_runs, full_record and keep)
+    d = scn.disturbance
+    n_random = len(d.base_rate.random) + len(d.linear_vibration.random)
+    # the records, and their synthesis: one spectrum (16 B) and its inverse (8 B) per sample
+    base = group * n * 8 * n_random + (min(group, 4) * max(n, 8 * 4096) * 24 if n_random else 0)
+    kept = n * (16 + n_runs * 8 * (built.layout.n_rec_base + (N_SENSOR if full_record else 0) + 2)) if keep else 0
+    mt = scn.metrics
+    m, me = (max(2, round(x * fc)) for x in (mt.window_s, mt.exposure_s))
+    windows = group * 16 * (2 * m + me + 4096) * 4  # the open windows, and their work arrays
     fo = float(built.gyro.output_hz or fc)
-    noise = math.ceil(n * fo / fc) * _PER_NOISE_SAMPLE  # the run's output samples
-    cal = math.ceil(built.gyro.startup_calibration_s * fo) * _PER_NOISE_SAMPLE
-    lat = math.ceil(built.gyro.latency_s * fo) * _PER_NOISE_SAMPLE
-    warm = warmup_samples(built.gyro, fo) * _PER_NOISE_SAMPLE
-    parts = {"duration_s": run_part, "gyro.output_hz": noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
-    if parts["gyro.output_hz"] < parts["duration_s"]:  # the run's length drives both: name it
-        parts = {"duration_s": run_part + noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
-    parts["gyro.bandwidth_hz"] = warm
-    return MemoryEstimate(_FIXED + sum(parts.values()), parts, n, n_runs)
+    hist = group * 2 * 8 + _PER_NOISE_SAMPLE  # kept per run and axis; synthesised one at a time
+    cal = math.ceil(built.gyro.startup_calibration_s * fo) * hist
+    lat = math.ceil(built.gyro.latency_s * fo) * hist
+    warm = warmup_samples(built.gyro, fo) * hist
+    parts = {
+        "duration_s": base + kept,
+        "metrics.window_s": windows,
+        "gyro.startup_calibration_s": cal,
+        "gyro.latency_s": lat,
+        "gyro.bandwidth_hz": warm,
+    }
+    fixed = _FIXED + 2 * CHUNK_BYTES + group * _PER_SIM + n_runs * _PER_RUN
+    return MemoryEstimate(fixed + sum(parts.values()), parts, n, n_runs)
 
 
 def warmup_samples(gyro, output_hz: float) -> int:
@@ -139,10 +154,12 @@ def warmup_samples(gyro, output_hz: float) -> int:
     return _warm(gyro.bandwidth_hz, gyro.bandwidth_damping, output_hz)
 
 
-def check_run(built, n_runs: int, full_record: bool, available: int | None = None) -> MemoryEstimate:
+def check_run(
+    built, n_runs: int, full_record: bool, available: int | None = None, keep: bool = False
+) -> MemoryEstimate:
     """Refuse (:class:`ScenarioError`) a batch whose :func:`estimate_run_bytes` exceeds
     :data:`MEMORY_FRACTION` of ``available`` (default :func:`available_memory_bytes`)."""
-    est = estimate_run_bytes(built, n_runs, full_record)
+    est = estimate_run_bytes(built, n_runs, full_record, keep)
     have = available_memory_bytes() if available is None else int(available)
     allowed = MEMORY_FRACTION * have
     if est.total > allowed:
@@ -181,7 +198,8 @@ def check_disk(built, out: Path) -> int:
     from sim.core.outdir import existing_ancestor
 
     scn = built.scenario
-    need = (int(scn.n_ticks) * _RRD_PER_TICK if scn.output.recording else 0) + 2**20
+    cap = scn.output.recording_max_mb * 1e6  # the recording's cap (sim.output.recording_stream)
+    need = int(min(int(scn.n_ticks) * _RRD_PER_TICK, cap) if scn.output.recording else 0) + 2**20
     anc = existing_ancestor(out)
     try:
         free = shutil.disk_usage(anc).free

@@ -121,7 +121,10 @@ class SimResult:
     gyro_err: np.ndarray | None = None
     cmd: np.ndarray | None = None
     psd: LosPsd | None = None
+    #: The recording of the recorded run (a temporary file, ``sim.api.simulate``), and
+    #: whether one was made (None with ``recorded``: the run ended within two ticks).
     recording: Path | None = None
+    recorded: bool = False
 
     def _arrays(self) -> np.ndarray:
         if self.rec is None:
@@ -296,7 +299,9 @@ class _Feed(Consumer):
         self.pending, self.k0 = rows, c.k0
 
     def end(self, n_rec: int) -> None:
-        if self.pending is not None and n_rec > self.k0:
+        """The run's recording ends at ``n_rec`` ticks (nothing is recorded of a run that
+        ended within its first two ticks, as before streaming)."""
+        if self.pending is not None and n_rec > self.k0 and n_rec > 1:
             keep = n_rec - self.k0
             p = self.pending
             cut = {f: getattr(p, f)[:keep] for f in p.__dataclass_fields__ if f not in ("name", "meta")}
@@ -315,7 +320,7 @@ def _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, reco
     lay = built.layout
     # refused up front (the memory with its estimate); a batch may be part of a larger one
     # (compare's tasks), so output.record_seed_index is sim.api.simulate's to check
-    check_run(built, n, full_record and keep)
+    check_run(built, n, full_record, keep=keep)
     g_size, c_size = plan(built, n, full_record and keep)
     group, chunk = group or g_size, chunk or c_size
     if chunk < CHECK_TICKS or chunk % CHECK_TICKS or group < 1:

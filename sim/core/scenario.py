@@ -135,6 +135,16 @@ class OutputConfig(StrictModel):
     record_seed_index: int = Field(
         0, ge=0, description="Which run of a batch is recorded; below the number of seeds (run/compare --seeds)."
     )
+    recording_max_mb: Pos = Field(
+        100.0,
+        description="Size cap of DIR/recording.rrd, MB (10^6 bytes), shared by its runs: a run whose every "
+        "tick fits is recorded at every tick; a longer one as a min/max envelope after recording_full_rate_s.",
+    )
+    recording_full_rate_s: NonNeg = Field(
+        60.0,
+        description="A run too long for recording_max_mb is recorded at every tick for its first seconds "
+        "(at most half its share of the cap), then as the min/max of each block of ticks.",
+    )
 
 
 class Scenario(StrictModel):

@@ -107,12 +107,10 @@ def write_outputs(cr: CompareResult, out: Path) -> None:
     write_json(out / "summary.json", cr.summary)
     plot_psd(cr, out / "los_psd.png")
     plot_boxes(cr, out / "jitter_box.png")
-    if cr.scenario.output.recording:
-        from sim.output.recording import write_recording
+    if cr.scenario.output.recording and cr.recording is not None:
+        from sim.output.recording_stream import place_recording
 
-        i = cr.scenario.output.record_seed_index  # inside the batch (compare.run_configs checks)
-        traces = {den: run.trace(i) for den, run in cr.runs.items() if run.result.n_done > 1}
-        write_recording(out / "recording.rrd", traces)
+        place_recording(cr.recording, out / "recording.rrd")  # written while the runs went
 
 
 def compare_main(

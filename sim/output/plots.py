@@ -9,10 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import scipy.signal  # noqa: E402
 
 from models.base.ticks import window_ticks  # noqa: E402
-from sim.core.metrics import los_error_rad  # noqa: E402
 from sim.core.trace import AXES  # noqa: E402
 
 __all__ = ["MIN_PSD_SAMPLES", "plot_psd", "plot_boxes"]
@@ -22,24 +20,22 @@ MIN_PSD_SAMPLES: int = 64
 
 
 def plot_psd(cr, path: Path) -> None:
-    """Welch PSD of the LOS error (after warm-up), averaged over the seeds, per denoiser."""
+    """Welch PSD of the LOS error (after warm-up), averaged over the seeds that finished, per
+    denoiser (accumulated while the runs went: ``SimResult.psd``, ``sim.core.metrics_stream``)."""
     fig, axs = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     scn = cr.scenario
     skipped: list[str] = []
     fs = scn.control_hz
     for den, run in cr.runs.items():
         res = run.result
-        n = res.n_done
-        los = los_error_rad(res.quat[:n], res.cmd[:n], fs) * 1e6
         k0 = window_ticks(scn.metrics.warmup_s, fs)  # where the metrics start
-        ok = res.status < 0
-        if not ok.any() or n - k0 < MIN_PSD_SAMPLES:
+        psd = res.psd
+        if psd is None or psd.n_runs == 0 or res.n_done - k0 < MIN_PSD_SAMPLES:
             skipped.append(den)
             continue
-        f, p = scipy.signal.welch(los[k0:, ok], fs=fs, nperseg=min(4096, n - k0), axis=0, detrend="linear")
-        p = p.mean(axis=1)
+        p = psd.total / psd.n_runs
         for a in range(len(AXES)):
-            axs[a].loglog(f[1:], p[1:, a], label=den)
+            axs[a].loglog(psd.f[1:], p[1:, a], label=den)
     for a, axis in enumerate(AXES):
         axs[a].set_title(f"LOS error PSD, {axis}")
         axs[a].set_xlabel("frequency, Hz")

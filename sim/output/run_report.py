@@ -20,12 +20,14 @@ __all__ = ["run_and_write", "metrics_table", "run_scenario"]
 
 
 def run_scenario(path: Path, sets: list[str], n_seeds: int = 1, full_record: bool = True):
-    """Load, build and simulate; return ``(built, result, metrics list)`` (``sim.api``)."""
-    run = api.simulate(api.resolve(path, sets), n_seeds, full_record=full_record)
+    """Load, build and simulate as ``losim run`` does (streamed, no arrays kept); return
+    ``(built, result, metrics list)`` (``sim.api``)."""
+    run = api.simulate(api.resolve(path, sets), n_seeds, full_record=full_record, keep=False)
     return run.resolved, run.result, run.metrics_list()
 
 
-#: ``losim run`` simulates with the full record (the recording's sensor columns).
+#: ``losim run`` simulates with the full record (the recorded run's sensor columns, streamed
+#: to its recording; ``keep=False``: no arrays are kept).
 RUN_FULL_RECORD = True
 
 
@@ -45,7 +47,7 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it
     with RunProgress("run", resolved.scenario.control_hz) as progress:
-        run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress)
+        run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress, keep=False)
     scn = run.scenario
     api.write(run, out)
     console = Console()

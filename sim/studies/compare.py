@@ -33,7 +33,8 @@ from sim.core.results import run_metrics
 from sim.core.runner import SimResult, simulate
 from sim.core.scenario import Scenario, load_scenario, parse_set
 from sim.core.scenario_checks import check_record_index
-from sim.core.trace import AXES, RunTrace
+from sim.core.trace import AXES
+from sim.output.recording_stream import forget_on_collect, temp_recording
 from sim.studies.stats import mean_ci
 
 __all__ = ["CompareResult", "run_compare", "run_configs", "load_configs", "designs_gains", "METRICS", "DESIGN_KEYS"]
@@ -96,8 +97,9 @@ def denoiser_configs(denoisers: list[str]) -> dict[str, list[str]]:
 
 @dataclass
 class ConfigRun:
-    """One configuration's batch: its build, raw result, per-seed metrics, loop figures,
-    its overrides and whether its gains were designed or pinned to the reference's."""
+    """One configuration's batch: its build, result (streamed: metrics, LOS-error PSD, no
+    arrays), per-seed metrics, loop figures, its overrides and whether its gains were
+    designed or pinned to the reference's."""
 
     name: str
     built: Resolved
@@ -106,11 +108,6 @@ class ConfigRun:
     loop: dict[str, dict] = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)
     gains: str = "pinned"
-    record_trace: RunTrace | None = None
-
-    def trace(self, i: int) -> RunTrace:
-        """The trace of seed index ``i`` (the one a batched run recorded, else from the result)."""
-        return self.record_trace if self.record_trace is not None else self.result.trace(i)
 
 
 @dataclass
@@ -122,6 +119,9 @@ class CompareResult:
     runs: dict[str, ConfigRun]
     reference: str
     summary: dict
+    #: The recording of ``output.record_seed_index`` of every configuration side by side (a
+    #: temporary file, deleted with this object; None: not recorded).
+    recording: Path | None = None
 
     def values(self, den: str, axis: str, metric: str) -> np.ndarray:
         """Per-seed values of one metric (NaN for a diverged seed)."""
@@ -248,26 +248,37 @@ def run_configs(
             builds[name] = (named(name, lambda scn=scn: resolve(scn, path)), "designed")
         else:
             builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base)), "pinned")
-    # every configuration's batch is held until the summary: refuse up front what cannot fit
-    check_run(base, n_seeds * len(builds), full_record)
+    # the batches stream (metrics and PSD only): refuse up front what one group cannot fit
+    check_run(base, n_seeds, False)
     runs: dict[str, ConfigRun] = {}
-    if executor == "ray":
-        from sim.studies.compare_batches import simulate_batched
-        from sim.studies.executors import RayTasks
-
-        rec_i = scn0.output.record_seed_index if full_record and scn0.output.recording else None
-        with RayTasks(address, path) as ex:
-            done = simulate_batched(ex, {k: b for k, (b, _) in builds.items()}, seeds, rec_i, progress, per_task)
-    for name, (built, how) in builds.items():
-        trace = None
+    rec_i = scn0.output.record_seed_index if full_record and scn0.output.recording else None
+    writer = temp_recording(scn0, len(builds)) if rec_i is not None else None
+    try:
         if executor == "ray":
-            res, trace = done[name]
-        else:
-            cb = (lambda k, n, _n=name: progress(_n, k, n)) if progress else None
-            res = simulate(built, seeds, full_record=full_record, progress=cb)
-        loop = _loop_figures(built, seeds)
-        runs[name] = ConfigRun(name, built, res, run_metrics(res), loop, list(configs[name]), how, trace)
-    cr = CompareResult(scn0, seeds, runs, ref, {})
+            from sim.studies.compare_batches import simulate_batched
+            from sim.studies.executors import RayTasks
+
+            with RayTasks(address, path) as ex:
+                done = simulate_batched(ex, {k: b for k, (b, _) in builds.items()}, seeds, progress, per_task)
+        for name, (built, how) in builds.items():
+            n_ticks = built.scenario.n_ticks
+            if executor == "ray":
+                res = done[name]
+                if writer is not None:  # the recorded seed again, here (a seed's run is the same in any batch)
+                    simulate(built, [seeds[rec_i]], keep=False, record=(0, writer.sink(name, n_ticks)))
+            else:
+                cb = (lambda k, n, _n=name: progress(_n, k, n)) if progress else None
+                rec = (rec_i, writer.sink(name, n_ticks)) if writer is not None else None
+                res = simulate(built, seeds, keep=False, psd=True, record=rec, progress=cb)
+            loop = _loop_figures(built, seeds)
+            runs[name] = ConfigRun(name, built, res, run_metrics(res), loop, list(configs[name]), how)
+        recording = writer.close() if writer is not None else None
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    cr = CompareResult(scn0, seeds, runs, ref, {}, recording)
+    forget_on_collect(cr, recording)
     cr.summary = summarise(cr)
     return cr
 

@@ -1,17 +1,16 @@
 """The seeds of ``losim compare`` spread over an executor (``--executor ray``) in batches.
 
 Each configuration's seeds are cut into batches of :func:`seeds_per_task` seeds; each batch
-is one task, :func:`run_batch`: one ``mujoco.batch`` of its seeds with one thread (the
-executor supplies the parallelism).  A run draws only from its own seed's named RNG
-streams and the copies of a batch are independent, so a seed's arrays do not depend on the
-batch it ran in: :func:`merge` joins the batches of a configuration, in seed order, into the
-:class:`~sim.core.runner.SimResult` the local run would have given, and the metrics are
-computed from it in the driver exactly as for the local run (bit for bit the same numbers).
+is one task, :func:`run_batch`: one streamed run of its seeds with one thread (the executor
+supplies the parallelism).  A run draws only from its own seed's named RNG streams and the
+copies of a batch are independent, so a seed's numbers do not depend on the batch it ran
+in: :func:`merge` joins the batches of a configuration, in seed order, into the
+:class:`~sim.core.runner.SimResult` the local run would have given (its metrics bit for bit;
+the LOS-error PSD, a sum over the seeds, to ~1e-15).
 
-The tasks return the base record (LOS, rates, drive: what the metrics and the PSD plot
-read), not the whole sensor row; the one task whose batch holds
-``output.record_seed_index`` runs with the full record and returns that seed's
-:class:`~sim.core.trace.RunTrace` for the recording.
+The tasks return what the driver reads: the per-seed metrics, status and reasons, the PSD
+summed over the seeds that finished; not the record.  The recording is made in the driver
+(``sim.studies.compare``: the recorded seed run again, streamed to the recording).
 """
 
 from __future__ import annotations
@@ -23,8 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.core.resolve import Resolved
-from sim.core.runner import SimResult, simulate
-from sim.core.trace import RunTrace
+from sim.core.runner import LosPsd, SimResult, simulate
 
 __all__ = ["MAX_SEEDS_PER_TASK", "MIN_SEEDS_PER_TASK", "seeds_per_task", "run_batch", "merge", "simulate_batched"]
 
@@ -44,63 +42,66 @@ def seeds_per_task(n_seeds: int, cpus: int) -> int:
 
 @dataclass
 class BatchOut:
-    """What a task sends back: the base record of its seeds, their gyro error, status,
-    reasons (keyed by the index in the batch) and ticks done; the recorded seed's trace."""
+    """What a task sends back: the metrics of its seeds (``(runs, 2)`` per metric, or None),
+    status, reasons (keyed by the index in the batch), ticks done, the LOS-error PSD."""
 
-    rec: np.ndarray
-    gyro_err: np.ndarray
-    cmd: np.ndarray
+    metrics: dict[str, np.ndarray] | None
     status: np.ndarray
     reasons: dict[int, str] = field(default_factory=dict)
     n_done: int = 0
-    trace: RunTrace | None = None
+    psd: LosPsd | None = None
 
 
-def run_batch(built: Resolved, seeds: list[int], record_index: int | None) -> BatchOut:
-    """Run ``seeds`` as one batch with one thread (a task); ``record_index`` (in the batch)
-    is the seed whose trace is returned for the recording (None: no trace)."""
-    res = simulate(built, seeds, full_record=record_index is not None, nthread=1)
-    trace = res.trace(record_index) if record_index is not None and res.n_done > 1 else None
-    base = np.ascontiguousarray(res.rec[:, :, : built.layout.n_rec_base])
-    return BatchOut(base, res.gyro_err, res.cmd, res.status, dict(res.reasons), res.n_done, trace)
+def run_batch(built: Resolved, seeds: list[int]) -> BatchOut:
+    """Run ``seeds`` as one streamed batch with one thread (a task)."""
+    res = simulate(built, seeds, nthread=1, keep=False, psd=True)
+    return BatchOut(res.metrics, res.status, dict(res.reasons), res.n_done, res.psd)
 
 
 def merge(built: Resolved, seeds: list[int], parts: list[BatchOut]) -> SimResult:
-    """The batches of one configuration, in seed order, as one :class:`SimResult` (base record)."""
+    """The batches of one configuration, in seed order, as one :class:`SimResult` (no arrays)."""
     n_done = max(p.n_done for p in parts)
     reasons: dict[int, str] = {}
     off = 0
     for p in parts:
         reasons.update({off + i: r for i, r in p.reasons.items()})
         off += p.status.size
-    rec = np.concatenate([p.rec for p in parts], axis=1)
-    gerr = np.concatenate([p.gyro_err for p in parts], axis=1)
     status = np.concatenate([p.status for p in parts])
-    return SimResult(built, list(seeds), rec, gerr, parts[0].cmd, status, reasons, n_done=n_done)
+    metrics = None
+    keys = next((list(p.metrics) for p in parts if p.metrics is not None), None)
+    if keys is not None:
+        nan = {id(p): np.full((p.status.size, 2), np.nan) for p in parts}
+        metrics = {k: np.concatenate([p.metrics[k] if p.metrics else nan[id(p)] for p in parts]) for k in keys}
+    psd = None
+    for p in parts:
+        if p.psd is not None:
+            if psd is None:
+                psd = LosPsd(p.psd.f, p.psd.total.copy(), p.psd.n_runs)
+            else:
+                psd.total += p.psd.total
+                psd.n_runs += p.psd.n_runs
+    return SimResult(built, list(seeds), status, reasons, n_done, metrics, psd=psd)
 
 
 def simulate_batched(
     ex,
     builds: dict[str, Resolved],
     seeds: list[int],
-    record_index: int | None,
     progress: Callable[[str, int, int], None] | None = None,
     per_task: int | None = None,
-) -> dict[str, tuple[SimResult, RunTrace | None]]:
+) -> dict[str, SimResult]:
     """Every configuration of ``builds`` on ``seeds`` through the executor ``ex`` (entered;
     ``imap`` and ``cpus``), in batches of :func:`seeds_per_task`; per configuration its merged
-    result and the trace of seed index ``record_index`` (None: no recording).
-    ``progress(name, seeds_done, n_seeds)`` is called as batches finish; ``per_task`` fixes
-    the seeds per task (default: :func:`seeds_per_task` of the executor's CPUs)."""
+    result.  ``progress(name, seeds_done, n_seeds)`` is called as batches finish; ``per_task``
+    fixes the seeds per task (default: :func:`seeds_per_task` of the executor's CPUs)."""
     per = min(len(seeds), per_task) if per_task else seeds_per_task(len(seeds), ex.cpus())
     jobs: list[tuple[str, int, int]] = []  # configuration, first seed index, end
     args: list[tuple] = []
     for name, built in builds.items():
         for lo in range(0, len(seeds), per):
             hi = min(len(seeds), lo + per)
-            rec_i = record_index - lo if record_index is not None and lo <= record_index < hi else None
             jobs.append((name, lo, hi))
-            args.append((built, seeds[lo:hi], rec_i))
+            args.append((built, seeds[lo:hi]))
     parts: dict[str, dict[int, BatchOut]] = {name: {} for name in builds}
     done = dict.fromkeys(builds, 0)
     for i, out in ex.imap(run_batch, args):
@@ -109,9 +110,4 @@ def simulate_batched(
         done[name] += hi - lo
         if progress is not None:
             progress(name, done[name], len(seeds))
-    result = {}
-    for name, built in builds.items():
-        ordered = [parts[name][lo] for lo in sorted(parts[name])]
-        trace = next((p.trace for p in ordered if p.trace is not None), None)
-        result[name] = (merge(built, seeds, ordered), trace)
-    return result
+    return {name: merge(b, seeds, [parts[name][lo] for lo in sorted(parts[name])]) for name, b in builds.items()}

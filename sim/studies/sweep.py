@@ -283,13 +283,21 @@ def _check_identity(job: Job):
 def prepare_point(job: Job) -> Any:
     """Resolve one point (gain design included) and check its base motion; return the
     :class:`sim.core.resolve.Resolved`, or the :class:`ScenarioError` that refuses it."""
-    from models.base_motion import base_motion
+    from models.base_motion import BaseMotionStream
     from sim.core.resolve import resolve
 
     try:
         scn, _ = _check_identity(job)
         built = resolve(scn, job.scenario)
-        base_motion(scn.disturbance, [scn.seed], scn.n_ticks, scn.control_hz, Path(job.scenario).parent, job.scenario)
+        BaseMotionStream(  # its checks, without the synthesis
+            scn.disturbance,
+            [scn.seed],
+            scn.n_ticks,
+            scn.control_hz,
+            Path(job.scenario).parent,
+            job.scenario,
+            synthesize_random=False,
+        )
     except ScenarioError as exc:
         return exc
     return built
@@ -303,7 +311,7 @@ def run_point(job: Job, built: Any) -> dict | ScenarioError:
 
     try:
         scn, ident = _check_identity(job)
-        mets = run_metrics(simulate(built, [scn.seed + i for i in range(job.n_seeds)]), predict=False)
+        mets = run_metrics(simulate(built, [scn.seed + i for i in range(job.n_seeds)], keep=False), predict=False)
     except ScenarioError as exc:
         return exc
     ok = [m for m in mets if m["status"] == "ok"]

@@ -55,10 +55,12 @@ def test_outputs(cr, tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_common_random_numbers(cr) -> None:
-    """Every denoiser saw the very same gyro noise on every seed."""
-    ref = cr.runs["none"].result.gyro_err
+    """Every denoiser saw the very same gyro noise on every seed (its variance, accumulated
+    while each configuration ran, is the same number; the seeds' are different)."""
+    ref = cr.runs["none"].result.metrics["gyro_noise_var_dps2"]
+    assert np.unique(ref[:, 0]).size == ref.shape[0]
     for run in cr.runs.values():
-        assert np.array_equal(run.result.gyro_err, ref)
+        assert np.array_equal(run.result.metrics["gyro_noise_var_dps2"], ref)
 
 
 @pytest.mark.slow

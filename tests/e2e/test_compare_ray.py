@@ -1,6 +1,6 @@
 """``losim compare --executor ray``: the seeds spread over a Ray cluster in batches give the
 numbers of the local run exactly (``summary.json``, ``compare.csv``, the recorded seed's
-trace); a wrong executor, an address without Ray, an address where no Ray cluster answers
+series in the recording); a wrong executor, an address without Ray, an address where no Ray cluster answers
 and a missing Ray are one line and exit 2, bounded in time; no Ray process is left."""
 
 from __future__ import annotations
@@ -42,13 +42,25 @@ for name, extra in (("local", []), ("ray", ["--executor", "ray", "--seeds-per-ta
         app(base + ["--out", str(out / name)] + extra, standalone_mode=False)
     except SystemExit as exc:
         assert not exc.code, exc.code
+from rerun.chunk import RrdReader
+from sim.output.recording_paths import entity_paths
+
+def series(path, entity):
+    out = []
+    for c in RrdReader(path).stream().to_chunks():
+        if str(c.entity_path) == entity and not c.is_static:
+            b = c.to_record_batch()
+            col = [n for n in b.schema.names if n.endswith(":scalars") or n.endswith("translation")][0]
+            out.append((b.column("time").cast("int64").to_numpy(), b.column(col).to_pylist()))
+    return out
+
 loc = run_compare(Path(scn), ["none", "lowpass"], 4, sets)
 ray_ = run_compare(Path(scn), ["none", "lowpass"], 4, sets, executor="ray", per_task=3)
 same = {}
-for den in loc.runs:
-    a, b = loc.runs[den].trace(3), ray_.runs[den].trace(3)
-    same[den] = all(np.array_equal(np.asarray(getattr(a, f)), np.asarray(getattr(b, f))) for f in vars(a))
-    same[den] = same[den] and ray_.runs[den].record_trace is not None
+for den in loc.runs:  # the recorded seed's series: every tick of every plot, the 3D poses
+    ents = entity_paths(den)
+    same[den] = all(series(loc.recording, e) == series(ray_.recording, e) for e in ents)
+    same[den] = same[den] and all(series(loc.recording, e) for e in ents)
 stop_ray()
 print(json.dumps(same), flush=True)
 """

@@ -11,7 +11,7 @@ import pytest
 from rerun.blueprint.components import ContainerKind
 from rerun.chunk import RrdReader
 
-import sim.output.recording as recording
+import sim.output.recording_stream as recording_stream
 from sim.core.trace import AXES, RunTrace
 from sim.output.recording import read_recording_summary, write_recording
 from sim.output.recording_paths import TIMELINE, entity_paths, entity_prefix
@@ -252,7 +252,7 @@ def test_failure_leaves_no_partial_file(tmp_path: Path, monkeypatch: pytest.Monk
     def boom(*args: object, **kwargs: object) -> None:
         raise RuntimeError("simulated failure mid-write")
 
-    monkeypatch.setattr(recording, "log_scene", boom)
+    monkeypatch.setattr(recording_stream, "log_scene", boom)
     with pytest.raises(RuntimeError, match="mid-write"):
         write_recording(path, {"a": make_trace(500)})
     assert path.read_bytes() == b"previous recording"

@@ -26,24 +26,29 @@ from tests.paths import ROOT
     ],
 )
 def test_batches_give_the_numbers_of_one_batch(scenario: str, denoiser: list[str]) -> None:
-    """Batches of 2, 1 and 2 seeds (one thread each) against one batch of 5 (two threads):
-    the same record, gyro error, metrics, and the recorded seed's trace, bit for bit."""
+    """Batches of 2, 1 and 2 seeds (one thread each, streamed) against one batch of 5 (two
+    threads, the whole arrays kept): the same metrics and status bit for bit, the same PSD to
+    1e-13 of its peak; and the recorded seed (index 2) run again alone, as the driver does
+    for the recording, gives the trace of the whole batch bit for bit."""
     path = ROOT / "scenarios" / scenario
     sets = ["duration_s=3.2"]
     built = resolve_pinned(load_scenario(path, sets + denoiser), path, resolve(load_scenario(path, sets), path))
     seeds = [built.scenario.seed + i for i in range(5)]
-    whole = simulate(built, seeds, full_record=True)  # nthread=2
-    parts = [run_batch(built, seeds[:2], None), run_batch(built, seeds[2:3], 0), run_batch(built, seeds[3:], None)]
+    whole = simulate(built, seeds, full_record=True, psd=True)  # nthread=2
+    parts = [run_batch(built, seeds[:2]), run_batch(built, seeds[2:3]), run_batch(built, seeds[3:])]
     merged = merge(built, seeds, parts)
-    nb = built.layout.n_rec_base
-    assert np.array_equal(whole.rec[:, :, :nb], merged.rec)
-    assert np.array_equal(whole.gyro_err, merged.gyro_err)
+    assert merged.rec is None and merged.metrics is not None
     assert np.array_equal(whole.status, merged.status) and merged.n_done == whole.n_done
     assert run_metrics(merged) == run_metrics(whole)
-    assert parts[0].trace is None and parts[1].trace is not None
+    for k, v in whole.metrics.items():
+        assert np.array_equal(v, merged.metrics[k]), k
+    assert merged.psd.n_runs == whole.psd.n_runs == 5
+    np.testing.assert_allclose(merged.psd.total, whole.psd.total, rtol=0, atol=1e-13 * whole.psd.total.max())
     want = whole.trace(2)
+    again = simulate(built, [seeds[2]], full_record=True).trace(0)
     for f in dataclasses.fields(want):
-        assert np.array_equal(np.asarray(getattr(parts[1].trace, f.name)), np.asarray(getattr(want, f.name))), f.name
+        if f.name != "name":
+            assert np.array_equal(np.asarray(getattr(again, f.name)), np.asarray(getattr(want, f.name))), f.name
 
 
 def test_seeds_per_task() -> None:

@@ -25,29 +25,45 @@ def built():
     return _built()
 
 
-def test_estimate_grows_with_ticks_and_runs(built) -> None:
-    one = estimate_run_bytes(built, 1, True)
-    four = estimate_run_bytes(built, 4, True)
+def test_kept_arrays_grow_with_ticks_and_runs(built) -> None:
+    """keep=True (the library's default) holds every tick of every run."""
+    one = estimate_run_bytes(built, 1, True, keep=True)
+    four = estimate_run_bytes(built, 4, True, keep=True)
     assert one.n_ticks == built.n_ticks and four.n_runs == 4
-    assert four.total > one.total
-    long = estimate_run_bytes(_built("duration_s=25"), 1, True)
-    # ten times the ticks: about ten times the tick-proportional part
-    tick_part = one.total - 128 * 2**20
-    assert long.total - 128 * 2**20 == pytest.approx(10 * tick_part, rel=0.01)
+    assert four.parts["duration_s"] == pytest.approx(4 * one.parts["duration_s"], rel=0.05)
+    long = estimate_run_bytes(_built("duration_s=25"), 1, True, keep=True)
+    assert long.parts["duration_s"] == pytest.approx(10 * one.parts["duration_s"], rel=0.01)
+
+
+def test_a_streamed_run_grows_only_with_its_random_base_motion(built) -> None:
+    """Streamed (the command line): flat in ticks and seeds without a random base-motion
+    component (minimal.yaml has sines only); with one, its records grow with the ticks of a
+    group, not with the seeds past a group."""
+    runs = (1, 64, 1000)
+    est = {(d, n): estimate_run_bytes(_built(f"duration_s={d}"), n, True).total for d in (2.5, 250) for n in runs}
+    for n in runs:  # flat in ticks
+        assert est[(250, n)] - est[(2.5, n)] < 2**20
+    assert est[(250, 1000)] - est[(250, 64)] < 8 * 2**20  # past a group, a few KiB per seed
+    rnd = "disturbance.base_rate.random=[{axis: pitch, psd: [[1, 0.05], [10, 0.05]]}]"
+    short, long = (estimate_run_bytes(_built(rnd, f"duration_s={d}"), 1, True) for d in (2.5, 2500))
+    # 8 bytes per tick held, 24 more while it is synthesised (its spectrum and inverse FFT)
+    assert long.parts["duration_s"] - short.parts["duration_s"] == pytest.approx(32 * 2_497_500, rel=0.01)
+    many = estimate_run_bytes(_built(rnd, "duration_s=2500"), 1000, True)
+    assert many.total < 64 * long.total
 
 
 def test_refusal_names_the_key_the_estimate_and_the_machine(built) -> None:
     with pytest.raises(ScenarioError) as ei:
-        check_run(built, 1, True, available=2**20)
+        check_run(built, 1, True, available=2**20, keep=True)
     e = ei.value
     assert e.key == "duration_s"
     assert "needs about" in e.message and "this machine has 1 MiB available" in e.message
-    cal = _built("gyro.startup_calibration_s=1e5")
+    cal = _built("gyro.startup_calibration_s=1e6")
     with pytest.raises(ScenarioError) as ei:
         check_run(cal, 1, True, available=2**30)
     assert ei.value.key == "gyro.startup_calibration_s"
     with pytest.raises(ScenarioError, match="fewer seeds"):
-        check_run(built, 1000, True, available=2**28)
+        check_run(built, 1000, True, available=2**28, keep=True)
 
 
 def test_a_feasible_run_passes(built) -> None:
@@ -88,9 +104,12 @@ def test_recording_that_cannot_fit_on_disk_is_refused(tmp_path) -> None:
     free = shutil.disk_usage(tmp_path).free
     ticks_s = 1000.0  # minimal.yaml's control_hz
     dur = 2 * free / 640 / ticks_s  # twice the free space in recording bytes
-    big = _built(f"duration_s={dur:.6g}")
+    big = _built(f"duration_s={dur:.6g}", f"output.recording_max_mb={4 * free / 1e6:.6g}")
     with pytest.raises(ScenarioError, match=r"the recording needs about .* free") as ei:
         check_disk(big, tmp_path / "out")
     assert ei.value.key == "output.recording"
     assert not (tmp_path / "out").exists()
     assert check_disk(_built("output.recording=false", f"duration_s={dur:.6g}"), tmp_path / "out") == 2**20
+    # the recording's size cap (100 MB by default) bounds it whatever the run's length
+    capped = check_disk(_built(f"duration_s={dur:.6g}", "output.recording_max_mb=50"), tmp_path / "out")
+    assert capped == 50_000_000 + 2**20
