@@ -122,7 +122,7 @@ class _Var:
 
 #: Values summed at once by :func:`pairwise_sum_t2` (np.sum of a slice is the same pairwise
 #: sum as the node of the whole that covers it).
-_PAIRWISE_LEAF = 1 << 18
+_PAIRWISE_LEAF = 1 << 18  # (tests reach past it with smaller values)
 
 
 def _pairwise(lo: int, n: int, leaf) -> float:

@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 from mujoco import batch as mjbatch
 
+import sim.core.batch_loop as batch_loop
 import sim.core.runner as runner
+from models.base_motion import BaseMotionStream
+from models.gyro_stream import GyroErrorStream
 from sim.core.resolve import resolve
 from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
@@ -20,16 +23,19 @@ def built():
     return resolve(load_scenario(QS, ["duration_s=2.5", "output.recording=false"]), QS)
 
 
-def test_non_finite_gyro_in_one_run(built, monkeypatch) -> None:
-    real = runner.gyro_error
+class _Poisoned(GyroErrorStream):
+    """The gyro error of run 0 of a batch of several is NaN at tick 300 (elevation)."""
 
-    def poisoned(cfg, seeds, n_ticks, physics_hz, control_hz):
-        e = real(cfg, seeds, n_ticks, physics_hz, control_hz)
-        if len(seeds) > 1:
-            e[300, 0, 1] = np.nan
+    def next(self, c):
+        k0 = self.k
+        e = super().next(c)
+        if self.n_runs > 1 and k0 <= 300 < k0 + c:
+            e[300 - k0, 0, 1] = np.nan
         return e
 
-    monkeypatch.setattr(runner, "gyro_error", poisoned)
+
+def test_non_finite_gyro_in_one_run(built, monkeypatch) -> None:
+    monkeypatch.setattr(runner, "GyroErrorStream", _Poisoned)
     both = simulate(built, [5, 6])
     alone = simulate(built, [6])
     assert both.status[0] == 300 and "non-finite" in both.reasons[0]
@@ -75,7 +81,7 @@ class _FailingBatch:
 
 def test_mujoco_failure_in_one_run(built, monkeypatch) -> None:
     alone = simulate(built, [6])
-    monkeypatch.setattr(runner.mjbatch, "Batch", _FailingBatch)
+    monkeypatch.setattr(batch_loop.mjbatch, "Batch", _FailingBatch)
     both = simulate(built, [5, 6])
     assert both.status[0] == _FailingBatch.fail_at - 1
     assert both.reasons[0].startswith("MuJoCo: injected")
@@ -96,16 +102,16 @@ def test_mujoco_instability_ends_the_run_diverged(built, monkeypatch, tmp_path, 
     the tick (bad control) or within the check interval before it (reset), with MuJoCo's
     warning named, not go on from zeros as "ok"; the other run is untouched.  MuJoCo's own
     handler (text on stdout, MUJOCO_LOG.TXT in the working folder) stays silent."""
-    real = runner.base_motion
 
-    def blown(*a, **kw):
-        bm = real(*a, **kw)
-        if bm.rate_rad_s.shape[1] > 1:
-            bm.rate_rad_s[400:, 0, 1] = rate
-        return bm
+    class Blown(BaseMotionStream):
+        def chunk(self, k0, k1):
+            bm = super().chunk(k0, k1)
+            if len(self.seeds) > 1 and k1 > 400:
+                bm.rate_rad_s[max(400, k0) - k0 :, 0, 1] = rate
+            return bm
 
     alone = simulate(built, [6])
-    monkeypatch.setattr(runner, "base_motion", blown)
+    monkeypatch.setattr(runner, "BaseMotionStream", Blown)
     monkeypatch.chdir(tmp_path)
     both = simulate(built, [5, 6])
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -124,8 +124,8 @@ def test_the_scan_sees_the_tree() -> None:
     names = {module_name(p) for p in source_files()}
     assert {"models.base.schema", "filters.base", "controllers.pi", "sim.core.metrics", "sim.cli"} <= names
     assert "models.base.errors" in imported_modules(ROOT / "sim" / "core" / "scenario.py")
-    # function-level imports count: runner imports metrics inside a function
-    assert "sim.core.metrics" in imported_modules(ROOT / "sim" / "core" / "runner.py")
+    # function-level imports count: the API imports metrics inside a method (Run.los_error_urad)
+    assert "sim.core.metrics" in imported_modules(ROOT / "sim" / "api.py")
     assert all(e.split(" ", 1)[0] in ("import", "lines") for e in KNOWN_EXCEPTIONS)
 
 
