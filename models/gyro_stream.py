@@ -8,8 +8,9 @@ component, carried from chunk to chunk:
 
 * white noise: the position of its forward stream (a draw per output sample);
 * held white noise and the AR model's white floor: the forward stream and the last block;
-* bias instability: the state of each Gauss-Markov corner (``lfilter``'s ``zi``), the
-  forward stream and the last flicker block;
+* bias instability: the state of each Gauss-Markov corner (``lfilter``'s ``zi``, stepped
+  by a compiled loop doing ``lfilter``'s two roundings per sample), the forward stream and
+  the last flicker block;
 * rate random walk: its last value (the running sum continues in the same order);
 * AR(p): the filter state and the last sample;
 * the bandwidth low-pass: its ``zi``.
@@ -28,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numba as nb
 import numpy as np
 from scipy import signal
 
@@ -65,6 +67,23 @@ class _Held:
         return out
 
 
+@nb.njit(cache=True)
+def _bank(w: np.ndarray, phi: np.ndarray, z: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """The corners' first-order recursions ``y = w + z; z = phi y`` (``lfilter([1], [1, -phi])``
+    in its transposed direct form: the same two roundings), summed over the corners in order;
+    ``z`` is updated in place."""
+    nb_, nc = w.shape
+    out = np.empty(nb_)
+    for k in range(nb_):
+        acc = 0.0
+        for i in range(nc):
+            y = w[k, i] + z[i]
+            z[i] = phi[i] * y
+            acc += y
+        out[k] = acc
+    return out
+
+
 class _Flicker:
     """The forward part of :func:`models.noise.flicker` (blocks ``0, 1, ...``), resumable."""
 
@@ -74,16 +93,12 @@ class _Flicker:
         self.phi = np.exp(-2.0 * np.pi * noise.FLICKER_CORNERS_HZ * dt)
         self.gain = np.sqrt(1.0 - self.phi**2) * s
         x0 = init.standard_normal(nc) * s
-        self.zi = [np.array([self.phi[i] * x0[i]]) for i in range(nc)]
+        self.z = self.phi * x0  # each corner's lfilter state, zi = [phi x0]
         self.fwd, self.nc = fwd, nc
 
     def blocks(self, nb: int) -> np.ndarray:
         w_f = self.fwd.standard_normal((nb, self.nc)) * self.gain
-        out = np.zeros(nb)
-        for i in range(self.nc):
-            pos, self.zi[i] = signal.lfilter([1.0], [1.0, -self.phi[i]], w_f[:, i], zi=self.zi[i])
-            out += pos
-        return out
+        return _bank(np.ascontiguousarray(w_f), self.phi, self.z)
 
 
 class _AR:

@@ -129,6 +129,34 @@ def test_write_refuses_a_recording_without_full_record(tmp_path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_streamed_run_writes_its_recording_and_keeps_no_arrays(tmp_path, monkeypatch) -> None:
+    """``keep=False`` (as ``losim run``): the metrics of the kept run, bit for bit; the
+    recording written while the run went, put into the output folder by ``write``; no array
+    (a clear error); the temporary recording gone once the run is."""
+    import gc
+    import tempfile
+
+    from sim.output.recording import read_recording_summary
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    res = api.resolve(MINIMAL, sets=["duration_s=2.2"])  # output.recording: true
+    kept = api.simulate(res, seeds=2, full_record=True)
+    streamed = api.simulate(res, seeds=2, full_record=True, keep=False)
+    assert streamed.metrics == kept.metrics and not streamed.kept and kept.kept
+    with pytest.raises(ValueError, match="keep=True"):
+        streamed.los_error_urad  # noqa: B018
+    temps = sorted((tmp_path / "tmp").iterdir())
+    assert len(temps) == 2 and all(p.name.startswith("losim-recording-") for p in temps)
+    out = api.write(streamed, tmp_path / "out")
+    rows = read_recording_summary(out / "recording.rrd")
+    assert rows[f"/{res.scenario.denoiser.name}/plots/los_error/azimuth"] == res.n_ticks
+    del kept, streamed
+    gc.collect()
+    assert list((tmp_path / "tmp").iterdir()) == []
+    assert (out / "recording.rrd").stat().st_size > 100_000
+
+
 def test_bad_arguments(resolved) -> None:
     scn = api.load(MINIMAL, sets=["duration_s=2"])
     assert scn.duration_s == 2

@@ -290,3 +290,47 @@ def test_odd_key_stays_one_path_level(tmp_path: Path) -> None:
 def test_summary_of_missing_file(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError):
         read_recording_summary(tmp_path / "nope.rrd")
+
+
+def test_a_long_trace_is_capped_full_rate_then_an_envelope_that_keeps_its_peaks(tmp_path: Path) -> None:
+    """A trace too long for the cap: every tick of its first ``full_rate_ticks``, then two
+    samples per block (the block's min and max, at their ticks, in time order), the file under
+    the cap; a spike in the decimated stretch is in the file at its tick and value."""
+    from sim.output.recording_stream import decimation
+
+    n, cap, full = 120_000, 10e6, 10_000
+    trace = make_trace(n)
+    spike = 77_777
+    trace.los_error_urad[spike, 0] = 1e4
+    trace.los_error_urad[spike + 3, 1] = -1e4
+    path = write_recording(tmp_path / "long.rrd", {"a": trace}, max_bytes=cap, full_rate_ticks=full)
+    assert path.stat().st_size <= cap
+    dec = decimation(n, cap, full)
+    assert dec.full_ticks == full and dec.block > 2
+    summary = read_recording_summary(path)
+    assert summary["/a/plots/los_error/azimuth"] == dec.rows < n / 4
+    assert summary["/a/world/payload"] == 2000  # the 3D poses: evenly spread over the whole run
+    times, values = _column(path, "/a/plots/los_error/azimuth", "Scalars:scalars")
+    ns = np.round(trace.time_s * 1e9).astype(np.int64)
+    assert np.array_equal(times[:full], ns[:full])
+    assert np.array_equal(values[:full], trace.los_error_urad[:full, 0])
+    # past it, each block gives its min and max, at their ticks
+    blocks = (trace.los_error_urad[full:, 0][: (n - full) // dec.block * dec.block]).reshape(-1, dec.block)
+    env = values[full : full + 2 * blocks.shape[0]].reshape(-1, 2)
+    assert np.array_equal(env.min(axis=1), blocks.min(axis=1))
+    assert np.array_equal(env.max(axis=1), blocks.max(axis=1))
+    assert values.max() == 1e4 and times[np.argmax(values)] == ns[spike]
+    _, el = _column(path, "/a/plots/los_error/elevation", "Scalars:scalars")
+    assert el.min() == -1e4
+    assert np.all(np.diff(times) > 0)
+
+
+def test_a_trace_that_fits_is_recorded_at_every_tick(tmp_path: Path) -> None:
+    from sim.output.recording_stream import RRD_BYTES_PER_ROW, decimation
+
+    n = 20_000
+    cap = n * RRD_BYTES_PER_ROW
+    assert decimation(n, cap, 0).block == 1
+    path = write_recording(tmp_path / "fits.rrd", {"a": make_trace(n)}, max_bytes=cap, full_rate_ticks=0)
+    assert read_recording_summary(path)["/a/plots/rate/azimuth/true"] == n
+    assert path.stat().st_size <= cap
