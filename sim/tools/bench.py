@@ -46,12 +46,12 @@ def measure_single(scenario: Path, denoiser: str, duration_s: float, repeats: in
 
     built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
     scn = built.scenario
-    simulate(built, [scn.seed])  # compile / warm caches
+    simulate(built, [scn.seed], keep=False)  # compile / warm caches (streamed, as losim run)
     n_steps = scn.n_ticks * scn.n_sub
     loop, bare = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        simulate(built, [scn.seed])
+        simulate(built, [scn.seed], keep=False)
         loop.append(time.perf_counter() - t0)
         bare.append(_bare(built.model, n_steps))
     lo, ba = min(loop), min(bare)
@@ -90,12 +90,12 @@ def measure_batch(
     built = _with_denoiser(scenario, [f"duration_s={duration_s}", "output.recording=false"], denoiser)
     scn = built.scenario
     seeds = [scn.seed + i for i in range(n_runs)]
-    simulate(built, seeds[:2], nthread=nthread)  # compile
+    simulate(built, seeds[:2], nthread=nthread, keep=False)  # compile
     n_steps = scn.n_ticks * scn.n_sub
     t_batch, t_bare = float("inf"), float("inf")
     for _ in range(repeats):  # best of: the machine's other load only ever slows a run
         t0 = time.perf_counter()
-        simulate(built, seeds, nthread=nthread)
+        simulate(built, seeds, nthread=nthread, keep=False)
         t_batch = min(t_batch, time.perf_counter() - t0)
         t_bare = min(t_bare, min(_bare(built.model, n_steps) for _ in range(3)))
     thr_batch = n_runs * n_steps / t_batch

@@ -157,6 +157,20 @@ def test_a_streamed_run_writes_its_recording_and_keeps_no_arrays(tmp_path, monke
     assert (out / "recording.rrd").stat().st_size > 100_000
 
 
+def test_a_diverged_run_is_recorded_up_to_the_tick_it_diverged_at(tmp_path) -> None:
+    """The last chunk is held back until the run ends: the recording stops just before the
+    tick the run diverged at (no blank or non-finite rows after it)."""
+    from sim.output.recording import read_recording_summary
+
+    res = api.resolve(MINIMAL, sets=DIVERGE)  # output.recording: true
+    run = api.simulate(res, seeds=[3], full_record=True, keep=False)
+    k = int(run.result.status[0])
+    assert run.status == ("diverged",) and 0 < k < res.n_ticks
+    out = api.write(run, tmp_path / "out")
+    rows = read_recording_summary(out / "recording.rrd")
+    assert rows[f"/{res.scenario.denoiser.name}/plots/los_error/azimuth"] == k
+
+
 def test_bad_arguments(resolved) -> None:
     scn = api.load(MINIMAL, sets=["duration_s=2"])
     assert scn.duration_s == 2
