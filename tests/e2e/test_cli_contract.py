@@ -81,18 +81,23 @@ def _s(*sets: str) -> tuple[str, ...]:
 
 M = str(MINIMAL)
 _GAINS = "controller.gains={azimuth: {kp: 1e300, ki: 1e300}, elevation: {kp: 1e300, ki: 1e300}}"
+_RANDOM_BASE = "disturbance.base_rate.random=[{axis: pitch, psd: [[1, 0.05], [10, 0.05]]}]"
 
 REFUSALS = [
     # family 3 and 10: stages bounded, resources stated
     Refusal("duration-1e12-validate", ("validate", M, *_s("duration_s=1e12")), f"{M}: duration_s: ", r"at most"),
     Refusal("duration-1e12-run", ("run", M, *_s("duration_s=1e12"), "--out", "out"), f"{M}: duration_s: ", "ticks"),
+    # a streamed run holds nothing per tick but its random base-motion records (8 bytes per
+    # tick per component): 1e7 s of one at 1 kHz is 80 GB
     Refusal(
         "duration-1e7-run",
-        ("run", M, *_s("duration_s=1e7"), "--out", "out"),
+        ("run", M, *_s("duration_s=1e7", _RANDOM_BASE), "--out", "out"),
         f"{M}: duration_s: ",
         r"needs about [\d.e+]+ GiB of memory .*this machine has [\d.]+ GiB available",
     ),
-    Refusal("duration-1e7-validate", ("validate", M, *_s("duration_s=1e7")), f"{M}: duration_s: ", "memory"),
+    Refusal(
+        "duration-1e7-validate", ("validate", M, *_s("duration_s=1e7", _RANDOM_BASE)), f"{M}: duration_s: ", "memory"
+    ),
     Refusal(
         "calibration-1e9",
         ("run", M, *_s("gyro.startup_calibration_s=1e9"), "--out", "out"),
@@ -106,12 +111,6 @@ REFUSALS = [
         r"at most 64 .*cube",
     ),
     Refusal("latency-5-validate", ("validate", M, *_s("gyro.latency_s=5")), f"{M}: gyro.latency_s: ", "at most 64"),
-    Refusal(
-        "seeds-times-duration",
-        ("run", M, "--seeds", "10000", *_s("duration_s=2000"), "--out", "out"),
-        f"{M}: duration_s: ",
-        r"10000 runs.*fewer seeds",
-    ),
     Refusal("physics-rate", ("validate", M, *_s("physics_hz=1e8")), f"{M}: physics_hz: ", "memory"),
     Refusal(
         "exposure-longer-than-run",
@@ -396,19 +395,26 @@ def test_mujoco_instability_ends_the_run_diverged(tmp_path, home) -> None:
     assert sorted(p.name for p in (tmp_path / "cwd").iterdir()) == ["out"]
 
 
-def test_metrics_that_overflow_are_a_divergence_not_ok() -> None:
+def test_metrics_that_overflow_are_a_divergence_not_ok(monkeypatch) -> None:
     """A command step of 1e300 deg/s was status ok with null metrics (the loop's signals
     stay finite, their squares overflow).  Such inputs are refused up front now; the guard
-    behind it stays: a finished run whose signals are made to overflow in the metrics ends
-    diverged with the metrics named, and a run that is left alone stays ok."""
+    behind it stays: a finished run whose signals are made to overflow in the metrics (here
+    run 0's true rate, as the metrics accumulate it) ends diverged with the metrics named,
+    and a run that is left alone stays ok."""
     from sim import api
+    from sim.core import runner
+    from sim.core.metrics_stream import MetricsAccumulator
     from sim.core.results import run_metrics
 
-    built = api.resolve(MINIMAL, ["output.recording=false", "duration_s=2.5"])
-    from sim.core.runner import simulate
+    class Overflowing(MetricsAccumulator):
+        def add(self, k0, los, rate_true, cmd, gyro_err):
+            rate_true = rate_true.copy()
+            rate_true[:, 0] *= 1e200  # run 0 only: its rate error squares to inf
+            super().add(k0, los, rate_true, cmd, gyro_err)
 
-    res = simulate(built, [1, 2])
-    res.signal("w_true")[:, 0] *= 1e200  # run 0 only: its rate error squares to inf
+    built = api.resolve(MINIMAL, ["output.recording=false", "duration_s=2.5"])
+    monkeypatch.setattr(runner, "MetricsAccumulator", Overflowing)
+    res = runner.simulate(built, [1, 2], keep=False)
     out = run_metrics(res, predict=False)
     assert out[0]["status"] == "diverged" and out[0]["reason"].startswith("metrics not finite: "), out[0]
     assert "rate_error_rms_dps" in out[0]["reason"]

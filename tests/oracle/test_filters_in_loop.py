@@ -11,6 +11,7 @@ import sim.core.runner as runner
 from filters.base import LTIDenoiser
 from filters.kalman_colored import KalmanColoredDenoiser
 from filters.kalman_colored_plant import PlantContext, params_from_plant
+from models.gyro_stream import GyroErrorStream
 from sim.core.resolve import resolve
 from sim.core.runner import simulate
 from sim.core.scenario import load_scenario
@@ -44,14 +45,16 @@ def test_in_the_loop_a_non_finite_sample_ends_that_run_diverged(case: str, monke
         face = control.ss2tf(b.loops["azimuth"].block("denoiser").linear(0))
         assert complex(face(z)) == pytest.approx(complex(tf(z)))
     clean = simulate(b, [1, 2])
-    orig = runner.gyro_error
 
-    def bad(*args, **kw):
-        g = orig(*args, **kw).copy()
-        g[50, 1, 0] = np.nan
-        return g
+    class Bad(GyroErrorStream):  # run 1's azimuth gyro error is NaN at tick 50
+        def next(self, c):
+            k0 = self.k
+            g = super().next(c)
+            if k0 <= 50 < k0 + c:
+                g[50 - k0, 1, 0] = np.nan
+            return g
 
-    monkeypatch.setattr(runner, "gyro_error", bad)
+    monkeypatch.setattr(runner, "GyroErrorStream", Bad)
     res = simulate(b, [1, 2])
     assert clean.status.tolist() == [-1, -1]
     assert res.status.tolist() == [-1, 50]
@@ -61,7 +64,6 @@ def test_in_the_loop_a_non_finite_sample_ends_that_run_diverged(case: str, monke
 
 
 # ----------------------------------------------------------------------------- AR fit
-
 
 
 def test_it_runs_in_the_mujoco_loop_with_the_drive() -> None:
@@ -77,5 +79,3 @@ def test_it_runs_in_the_mujoco_loop_with_the_drive() -> None:
         assert m["status"] == "ok"
         out[name] = m["axes"]["elevation"]["rate_error_rms_dps"]
     assert out["kalman-colored"] < 0.5 * out["none"]
-
-
