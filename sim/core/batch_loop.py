@@ -95,14 +95,22 @@ def run_group(
     denoiser,
     nthread: int | None,
     progress: Callable[[int], None] | None,
+    batches: dict[int, mjbatch.Batch] | None = None,
 ) -> tuple[np.ndarray, dict[int, str], int]:
     """Simulate one group of ``n`` runs; return ``(status, reasons, ticks done)`` (status -1
-    for a run that finished, else the tick it diverged at)."""
+    for a run that finished, else the tick it diverged at).  ``batches`` keeps the
+    ``mujoco.batch`` of each group size for the next group (reset: every simulation back to
+    the model's initial state, warnings cleared), which a new batch per group would
+    fragment the heap with."""
     scn = built.scenario
     lay = built.layout
     n_ticks = scn.n_ticks
     m = built.model
-    b = mjbatch.Batch(m, n, nthread=nthread or min(2, n), persistent=True)
+    b = batches.get(n) if batches is not None else None
+    if b is None:
+        b = mjbatch.Batch(m, n, nthread=nthread or min(2, n), persistent=True)
+        if batches is not None:
+            batches[n] = b
     b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     gerr = np.zeros((chunk, n, 2))
     cmd = np.zeros((chunk, 2))

@@ -336,6 +336,7 @@ def _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, reco
     n_groups = -(-n // group)
     n_done = 0
     scen_dir = built.file.parent if built.file is not None else Path.cwd()
+    batches: dict = {}  # one mujoco.batch per group size, reused by the next group
     for gi, g0 in enumerate(range(0, n, group)):
         gs = seeds[g0 : g0 + group]
         g = len(gs)
@@ -371,6 +372,7 @@ def _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, reco
             denoiser=denoiser,
             nthread=nthread,
             progress=cb,
+            batches=batches,
         )
         n_done = max(n_done, k_done)
         met = None
