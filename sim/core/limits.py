@@ -11,11 +11,11 @@ Four kinds:
   defined here but checked by the schema (:mod:`sim.core.scenario_checks`), before any tick
   is counted;
 * **memory**: :func:`estimate_run_bytes` is the one place that says what a batch needs
-  (the runner holds every tick of every run in memory until the metrics are computed;
-  when it streams, only this function changes), and :func:`check_run` refuses a run whose
-  estimate exceeds :data:`MEMORY_FRACTION` of the memory the machine has available
-  (``MemAvailable`` of ``/proc/meminfo``, else the physical memory); :func:`check_in_memory`
-  is the same refusal for other work whose memory is known (a gyro record read whole);
+  (the runner streams: what grows with the run's length is listed there), and
+  :func:`check_run` refuses a run whose estimate exceeds :data:`MEMORY_FRACTION` of the
+  memory the machine has available (``MemAvailable`` of ``/proc/meminfo``, else the
+  physical memory); :func:`check_in_memory` is the same refusal for other work whose
+  memory is known (a gyro record read whole);
 * **disk**: :func:`check_disk` and :func:`check_free_space` refuse an output folder whose
   estimated size (the recording, ``OUTPUT_BYTES`` for the other files) exceeds
   :data:`DISK_FRACTION` of the free space where it goes.
@@ -37,6 +37,7 @@ __all__ = [
     "MAX_SEEDS",
     "MAX_TICKS",
     "MAX_LATENCY_TICKS",
+    "MAX_SUBSTEPS",
     "MEMORY_FRACTION",
     "DISK_FRACTION",
     "PROCESS_BYTES",
@@ -62,6 +63,11 @@ MAX_SEEDS = 10_000
 MAX_TICKS = 2**40
 #: Gyro latency in control ticks (``gyro.latency_s * control_hz``), at most.
 MAX_LATENCY_TICKS = 64
+#: Physics steps per control tick (``physics_hz / control_hz``), at most: 1 MHz physics at
+#: 1 kHz control.  Every shipped scenario is within 1 % of its 16 kHz metrics at 1-8 kHz
+#: (``docs/integration.md``); a tick of 1000 steps already costs ~3 ms of wall time, and a
+#: physics_hz of 1e12 would take years for a second of simulated time.
+MAX_SUBSTEPS = 1000
 #: Share of the available memory one run may plan to use.
 MEMORY_FRACTION = 0.8
 #: Share of the free disk space where an output folder goes that the output may plan to use.
@@ -76,10 +82,10 @@ PROCESS_BYTES = 240 * 2**20
 #: prediction's grids, the metrics' and the recording's buffers (a 2.5 s quickstart run grew
 #: by 182 MB from its resolve to its written output; peak RSS 415-437 MB in all).
 _FIXED = 192 * 2**20
-_PER_RUN_TICK = 8 * (2 + 6 + 12 + 64)  # gyro error, base motion (+ its synthesis), metrics' work arrays
-_PER_TICK = 16 + 1024  # the command; the recorded run's trace and its rerun columns (if recording)
-_PER_NOISE_SAMPLE = 128  # the gyro error's synthesis per output sample (one run and axis at a time)
-_RRD_PER_TICK = 640  # recording.rrd of one run on disk (measured 350-520 B per tick)
+_PER_SIM = 2 * 2**20  # one simulation of a MuJoCo batch (its arena is touched only in part)
+_PER_RUN = 4096  # a run's metrics, status and reason, kept for the summary
+_PER_NOISE_SAMPLE = 128  # the synthesis of a gyro output sample before t = 0 (one run and axis at a time)
+_RRD_PER_TICK = 640  # recording.rrd of one run on disk at every tick (measured 350-520 B per tick)
 
 
 def _gib(x: float) -> str:
@@ -163,36 +169,51 @@ class MemoryEstimate:
         return int(sum(self.parts.values()))
 
 
-def estimate_run_bytes(built, n_runs: int, full_record: bool) -> MemoryEstimate:
-    """The peak memory of :func:`sim.core.runner.simulate` and the metrics and recording after
-    it, for ``n_runs`` runs of the resolved scenario ``built`` (``sim.core.resolve.Resolved``).
+def estimate_run_bytes(built, n_runs: int, full_record: bool, keep: bool = False) -> MemoryEstimate:
+    """The peak memory of :func:`sim.core.runner.simulate` (and the recording written while it
+    runs), for ``n_runs`` runs of the resolved scenario ``built`` (``sim.core.resolve.Resolved``).
 
-    Today every tick is held: the record ``(ticks, runs, columns)``, the gyro error and the
-    base motion per run, the metrics' work arrays, the recorded run's trace; the gyro error
-    is synthesised at the gyro output rate over the run, its start-up calibration and its
-    latency, one run and axis at a time (``models.gyro_signal.gyro_error``).  ``built`` needs
-    only its ``scenario`` and its ``gyro`` (merged with its preset): the estimate is the same
-    before the scenario is resolved (:func:`check_batch_early`).
+    The run streams (``docs/architecture.md``, "Streaming"): the seeds go in groups of
+    :func:`sim.core.stream_plan.plan`'s size, the ticks in chunks, so what is held grows with the
+    run's length only through the random base-motion records of a group (8 bytes per tick,
+    component and seed, and their FFT synthesis), the open windows of the metrics
+    (``metrics.window_s``) and the gyro error's history before ``t = 0`` (start-up
+    calibration, latency, low-pass warm-up); ``keep=True`` (the library's default) holds
+    the whole arrays besides: the record ``(ticks, runs, columns)``, the gyro error and the
+    command.  ``built`` needs only its ``scenario`` and its ``gyro`` (merged with its
+    preset): the estimate is the same before the scenario is resolved
+    (:func:`check_batch_early`).
     """
     from sim.core.resolve import N_SENSOR
+    from sim.core.stream_plan import CHUNK_BYTES, plan
     from sim.core.trace import N_REC_BASE
 
     scn = built.scenario
     n = int(scn.n_ticks)
     fc = float(scn.control_hz)
-    cols = N_REC_BASE + (N_SENSOR if full_record else 0)  # the record's columns (Layout.n_rec_base)
-    per_tick = _PER_TICK if scn.output.recording else 16
-    run_part = n * (per_tick + n_runs * (_PER_RUN_TICK + 8 * cols))
+    group, chunk = plan(built, n_runs, full_record and keep)
+    d = scn.disturbance
+    n_random = len(d.base_rate.random) + len(d.linear_vibration.random)
+    # the records, and their synthesis: one spectrum (16 B) and its inverse (8 B) per sample
+    base = group * n * 8 * n_random + (min(group, 4) * max(n, 8 * 4096) * 24 if n_random else 0)
+    kept = n * (16 + n_runs * 8 * (N_REC_BASE + (N_SENSOR if full_record else 0) + 2)) if keep else 0
+    mt = scn.metrics
+    m, me = (max(2, round(x * fc)) for x in (mt.window_s, mt.exposure_s))
+    windows = group * 16 * (2 * m + me + 4096) * 4  # the open windows, and their work arrays
     fo = float(built.gyro.output_hz or fc)
-    noise = math.ceil(n * fo / fc) * _PER_NOISE_SAMPLE  # the run's output samples
-    cal = math.ceil(built.gyro.startup_calibration_s * fo) * _PER_NOISE_SAMPLE
-    lat = math.ceil(built.gyro.latency_s * fo) * _PER_NOISE_SAMPLE
-    warm = warmup_samples(built.gyro, fo) * _PER_NOISE_SAMPLE
-    parts = {"duration_s": run_part, "gyro.output_hz": noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
-    if parts["gyro.output_hz"] < parts["duration_s"]:  # the run's length drives both: name it
-        parts = {"duration_s": run_part + noise, "gyro.startup_calibration_s": cal, "gyro.latency_s": lat}
-    parts["gyro.bandwidth_hz"] = warm
-    return MemoryEstimate(PROCESS_BYTES + _FIXED + sum(parts.values()), parts, n, n_runs)
+    hist = group * 2 * 8 + _PER_NOISE_SAMPLE  # kept per run and axis; synthesised one at a time
+    cal = math.ceil(built.gyro.startup_calibration_s * fo) * hist
+    lat = math.ceil(built.gyro.latency_s * fo) * hist
+    warm = warmup_samples(built.gyro, fo) * hist
+    parts = {
+        "duration_s": base + kept,
+        "metrics.window_s": windows,
+        "gyro.startup_calibration_s": cal,
+        "gyro.latency_s": lat,
+        "gyro.bandwidth_hz": warm,
+    }
+    fixed = PROCESS_BYTES + _FIXED + 2 * CHUNK_BYTES + group * _PER_SIM + n_runs * _PER_RUN
+    return MemoryEstimate(fixed + sum(parts.values()), parts, n, n_runs)
 
 
 def warmup_samples(gyro, output_hz: float) -> int:
@@ -203,12 +224,14 @@ def warmup_samples(gyro, output_hz: float) -> int:
     return _warm(gyro.bandwidth_hz, gyro.bandwidth_damping, output_hz)
 
 
-def check_run(built, n_runs: int, full_record: bool, available: int | None = None) -> MemoryEstimate:
+def check_run(
+    built, n_runs: int, full_record: bool, available: int | None = None, keep: bool = False
+) -> MemoryEstimate:
     """Refuse (:class:`ScenarioError`) a batch whose :func:`estimate_run_bytes` exceeds
     :data:`MEMORY_FRACTION` of ``available`` (default: :func:`available_memory_bytes` plus
     this process's own resident memory, which the estimate counts in :data:`PROCESS_BYTES`
     and ``MemAvailable`` no longer does)."""
-    est = estimate_run_bytes(built, n_runs, full_record)
+    est = estimate_run_bytes(built, n_runs, full_record, keep)
     have = available_memory_bytes() + _own_rss_bytes() if available is None else int(available)
     allowed = MEMORY_FRACTION * have
     if est.total > allowed:
@@ -273,9 +296,13 @@ SWEEP_POINT_BYTES = 16 * 2**10
 
 
 def recording_bytes(scn, n_traces: int = 1) -> int:
-    """``recording.rrd`` of ``n_traces`` runs of the scenario ``scn`` on disk, bytes
-    (0 with ``output.recording: false``)."""
-    return int(scn.n_ticks) * _RRD_PER_TICK * int(n_traces) if scn.output.recording else 0
+    """``recording.rrd`` of ``n_traces`` runs of the scenario ``scn`` on disk, bytes: every
+    tick, up to ``output.recording_max_mb`` for the whole file (a longer run is recorded
+    as an envelope beyond its first stretch); 0 with ``output.recording: false``."""
+    if not scn.output.recording:
+        return 0
+    cap = scn.output.recording_max_mb * 1e6  # the file's cap (sim.output.recording_stream)
+    return int(min(int(scn.n_ticks) * _RRD_PER_TICK * int(n_traces), cap))
 
 
 def check_free_space(need: int, out: Path, file, key: str, what: str, fix: str) -> int:

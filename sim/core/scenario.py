@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import re
+import sys
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -129,6 +130,16 @@ class OutputConfig(StrictModel):
     record_seed_index: int = Field(
         0, ge=0, description="Which run of a batch is recorded; below the number of seeds (run/compare --seeds)."
     )
+    recording_max_mb: Pos = Field(
+        100.0,
+        description="Size cap of DIR/recording.rrd, MB (10^6 bytes), shared by its runs: a run whose every "
+        "tick fits is recorded at every tick; a longer one as a min/max envelope after recording_full_rate_s.",
+    )
+    recording_full_rate_s: NonNeg = Field(
+        60.0,
+        description="A run too long for recording_max_mb is recorded at every tick for its first seconds "
+        "(at most half its share of the cap), then as the min/max of each block of ticks.",
+    )
 
 
 class Scenario(StrictModel):
@@ -174,11 +185,22 @@ class Scenario(StrictModel):
 
     @model_validator(mode="after")
     def _rates(self) -> Scenario:
+        from sim.core.limits import MAX_SUBSTEPS
+
         ratio = self.physics_hz / self.control_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        # an integer to within the rounding of the division (a few ulps): 4000.0000000001 is not
+        if abs(ratio - round(ratio)) > 4.0 * sys.float_info.epsilon * max(1.0, ratio) or round(ratio) < 1:
             raise KeyedValueError(
                 "control_hz",
-                f"physics_hz ({self.physics_hz:g}) must be an integer multiple of control_hz ({self.control_hz:g})",
+                f"physics_hz ({self.physics_hz:.17g}) must be an integer multiple of control_hz ({self.control_hz:.17g})",
+            )
+        if round(ratio) > MAX_SUBSTEPS:
+            raise KeyedValueError(
+                "physics_hz",
+                f"{self.physics_hz:g} Hz is {round(ratio):,} physics steps per control tick; at most "
+                f"{MAX_SUBSTEPS} ({MAX_SUBSTEPS * self.control_hz:g} Hz at control_hz {self.control_hz:g}): "
+                "every step costs ~3 us, and the shipped scenarios' metrics hold within 1 % from 1-8 kHz "
+                "(docs/integration.md); lower physics_hz",
             )
         # the gyro's rates may come from its preset: check the merged section
         gyro = _merged_gyro(self.gyro)

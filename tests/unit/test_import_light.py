@@ -94,6 +94,7 @@ def _files(tmp: Path) -> dict[str, Path]:
 
 def _cases(f: dict[str, Path]) -> list[list[str]]:
     m = str(MINIMAL)
+    rnd = "disturbance.base_rate.random=[{axis: pitch, psd: [[1, 0.05], [10, 0.05]]}]"
     return [
         # usage (typer/click)
         ["run"],
@@ -115,9 +116,10 @@ def _cases(f: dict[str, Path]) -> list[list[str]]:
         ["bench", "--scenario", m, "--batch-scenario", str(f["schema"])],
         # caps that need no model; the output folder; the command line's lists
         ["validate", m, "--set", "gyro.latency_s=5"],
-        ["validate", m, "--set", "duration_s=1e7"],
-        ["run", m, "--set", "duration_s=1e7"],
-        ["run", m, "--seeds", "10000", "--set", "duration_s=3000"],
+        # (a streamed run grows only with its random base-motion records: 1e7 s is 80 GB)
+        ["validate", m, "--set", "duration_s=1e7", "--set", rnd],
+        ["run", m, "--set", "duration_s=1e7", "--set", rnd],
+        ["run", m, "--seeds", "10000", "--set", "duration_s=1e7", "--set", rnd],
         ["run", m, "--set", "output.record_seed_index=3"],
         ["validate", m, "--set", "denoiser.name=bogus"],
         ["run", m, "--set", "blocks.bogus={}"],
