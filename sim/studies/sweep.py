@@ -217,15 +217,11 @@ def _groups(pts: list[Point]) -> tuple[dict[str, str], dict[str, str]]:
 
 def _check_point_memory(path: Path, cfg: SweepConfig, scenario: Path, pt: Point, built: Any) -> int:
     """Refuse a point whose seeds do not fit in the machine's memory (one point runs its
-    seeds as one batch): named ``seeds`` (with the duration) when there are several, else
-    the key of the estimate; return the estimate, bytes."""
+    seeds as one streamed batch: what grows is the random base motion of a group of seeds,
+    with the run's length), naming the key of the estimate; return the estimate, bytes."""
     try:
         return check_run(built, cfg.seeds, False).variable  # WORKER_MB holds the process and a short run
     except ScenarioError as exc:
-        if exc.key == "duration_s" and cfg.seeds > 1:
-            dur = f"{pt.scenario.duration_s:g}"
-            msg = f"{cfg.seeds} seeds of duration_s {dur} s at each point: {exc.message}"
-            raise ScenarioError(path, "seeds", msg) from None
         raise sweep_error(exc, path, scenario, cfg, pt) from None
 
 

@@ -35,10 +35,8 @@ def test_bench_reports_ratio() -> None:
         (["--batch-denoisers", "none,lowpass:nokey=1"], "bench: --batch-denoisers: 'lowpass:nokey=1': denoiser.params"),
         (["--duration-s", "0.5"], "bench: --duration-s: 0.5 s is 500 control ticks"),
         (["--batch-scenario", "nope.yaml"], "nope.yaml: no such scenario file"),
-        (
-            ["--batch-runs", "10000", "--batch-duration-s", "1e4"],
-            "bench: --batch-runs: 10000 runs of --batch-duration-s",
-        ),
+        # (a streamed batch is flat in its runs and its length: 10000 runs of 1e4 s are only slow)
+        (["--batch-runs", "10001"], "bench: --batch-runs: Input should be less than or equal to 10000"),
         (["--batch-runs", "-5"], "bench: --batch-runs: Input should be greater than or equal to 0"),
     ],
 )

@@ -160,13 +160,16 @@ def test_points_that_differ_only_in_the_run_share_a_resolution_that_is_theirs(tm
         assert shared.reports[axis] == own.reports[axis]
 
 
-def test_a_point_too_big_for_the_memory_is_refused_naming_seeds_and_duration(tmp_path: Path) -> None:
-    """10 000 seeds of 1000 s (terabytes): refused before any worker starts, nothing written."""
-    sw = _sweep(tmp_path, {NZ: [15]}, seeds=10_000, set=[*SETS, "duration_s=1000"])
+def test_a_point_too_big_for_the_memory_is_refused_naming_its_key(tmp_path: Path) -> None:
+    """A point of 1e7 s with a random base motion (its record is synthesised whole: 80 GB):
+    refused before any worker starts, naming the point's key, nothing written.  (A streamed
+    point without one is flat in its length and in its seeds.)"""
+    rnd = "disturbance.base_rate.random=[{axis: pitch, psd: [[1, 0.05], [10, 0.05]]}]"
+    sw = _sweep(tmp_path, {NZ: [15]}, seeds=10, set=[*SETS, "duration_s=1e7", rnd])
     r = _cli(["sweep", str(sw), "--out", str(tmp_path / "out")])
     assert r.exit_code == 2, r.output
     line = r.stderr.strip()
-    assert line.startswith(f"losim: {sw}: seeds: 10000 seeds of duration_s 1000 s at each point: the run needs")
+    assert line.startswith(f"losim: {sw}: ") and "duration_s" in line and "the run needs about" in line, line
     assert len(line.splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
