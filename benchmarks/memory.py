@@ -8,7 +8,9 @@ Each case is one fresh ``losim`` process (``python -m sim.cli``) on the quicksta
 resident memory read from the kernel when it exits (``os.wait4``'s ``ru_maxrss``, the high
 water mark of the process's RSS), with its wall time.  A case is ``run:SECONDS`` (one seed,
 recording on, as ``losim run``) or ``compare:SEEDSxSECONDS`` (``losim compare --denoisers
-none``: one configuration, recording on).  The goals (docs/architecture.md, "Streaming"):
+none,lowpass``: two configurations on the same seeds, recording on; a comparison needs at
+least two since issue 9, so "one denoiser" is ``none`` beside its reference ``lowpass``).
+The goals (docs/architecture.md, "Streaming"):
 
 * peak RSS of a 300 s run within 10 % of a 10 s run, and a 1 h run under 1 GB;
 * ``compare`` flat in seeds (the default cases go to 200 seeds x 20 s), and 1,000 seeds x
@@ -46,7 +48,7 @@ def command(case: str, out: Path) -> list[str]:
             "compare",
             str(SCENARIO),
             "--denoisers",
-            "none",
+            "none,lowpass",
             "--seeds",
             str(int(seeds)),
             "--set",

@@ -21,9 +21,11 @@ import errno
 import os
 import secrets
 import stat
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["DISK_FULL", "PROBE_TAG", "path_problem", "probe_writable", "os_reason", "prefixes"]
+__all__ = ["DISK_FULL", "PROBE_TAG", "path_problem", "probe_writable", "os_reason", "prefixes", "disk_full_names"]
 
 #: The errors of a write that the file system refused while the command ran: no space, no
 #: quota left, a file-size limit, a file system that became read-only.
@@ -107,3 +109,18 @@ def probe_writable(folder: str | Path) -> str | None:
         except OSError:  # pragma: no cover - the file could not be removed either
             pass
     return None
+
+
+@contextmanager
+def disk_full_names(out: str | Path) -> Iterator[None]:
+    """A write that does not fit (:data:`DISK_FULL`) while the work for the output folder
+    ``out`` goes is reported against ``out``: the recording is written as the runs go into a
+    temporary file (``sim.output.recording_stream.temp_recording``, in ``$TMPDIR``) before it
+    is placed in the folder, and a message naming that file would not say which output
+    failed."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno in DISK_FULL and not str(exc.filename or "").startswith(str(out)):
+            raise OSError(exc.errno, exc.strerror, str(out)) from exc
+        raise

@@ -308,7 +308,7 @@ def _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, reco
     n_groups = -(-n // group)
     n_done = 0
     scen_dir = built.file.parent if built.file is not None else Path.cwd()
-    batches: dict = {}  # one mujoco.batch per group size, reused by the next group
+    batches: dict = {}  # one MuJoCo batch (sim.core.cbatch) per group size, reused by the next group
     for gi, g0 in enumerate(range(0, n, group)):
         gs = seeds[g0 : g0 + group]
         g = len(gs)

@@ -157,7 +157,10 @@ def compare_main(
     from sim.studies.compare import run_compare, run_configs
 
     console = Console(width=None if sys.stdout.isatty() else 170)
-    with Progress("compare") as prog:  # on stderr (sim.output.progress), one task per configuration
+    from sim.core.outpath import disk_full_names
+
+    # the progress on stderr (sim.output.progress), one task per configuration
+    with disk_full_names(out), Progress("compare") as prog:
 
         def cb(name: str, k: int, n: int) -> None:
             prog.update(f"{name} × {n_seeds} seeds", k, n)

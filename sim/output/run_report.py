@@ -12,6 +12,7 @@ from rich.console import Console
 from sim import api
 from sim.core.limits import check_batch, check_disk
 from sim.core.loop_checks import loop_warnings
+from sim.core.outpath import disk_full_names
 from sim.core.status import DIVERGED
 from sim.core.trace import AXES
 from sim.output.progress import RunProgress
@@ -60,7 +61,7 @@ def run_and_write(path: Path, sets: list[str], out: Path | None, n_seeds: int = 
     resolved = api.resolve(path, sets)
     check_run_command(resolved, n_seeds)  # the simulation checks it too, but before the disk
     check_disk(resolved, Path(out))  # before the run, not after it
-    with RunProgress("run", resolved.scenario.control_hz) as progress:
+    with disk_full_names(out), RunProgress("run", resolved.scenario.control_hz) as progress:
         run = api.simulate(resolved, n_seeds, full_record=RUN_FULL_RECORD, progress=progress, keep=False)
     scn = run.scenario
     api.write(run, out)

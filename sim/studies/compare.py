@@ -241,7 +241,7 @@ def run_configs(
         if designs_gains(over):
             builds[name] = (named(name, lambda scn=scn: resolve(scn, path), own=True), "designed")
         else:
-            builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base)), "pinned")
+            builds[name] = (named(name, lambda scn=scn: resolve_pinned(scn, path, base), own=True), "pinned")
     # the batches stream (metrics and PSD only): refuse up front what one group cannot fit
     check_run(base, n_seeds, False)
     runs: dict[str, ConfigRun] = {}

@@ -167,7 +167,7 @@ def test_a_diverged_run_is_recorded_up_to_the_tick_it_diverged_at(tmp_path) -> N
     from sim.output.recording import read_recording_summary
 
     res = api.resolve(MINIMAL, sets=DIVERGE)  # output.recording: true
-    run = api.simulate(res, seeds=[3], full_record=True, keep=False)
+    run = api.simulate(res, seeds=[2], full_record=True, keep=False)  # seed 2 diverges (the fixture above)
     k = int(run.result.status[0])
     assert run.status == ("diverged",) and 0 < k < res.n_ticks
     out = api.write(run, tmp_path / "out")

@@ -51,7 +51,7 @@ def series(path, entity):
         if str(c.entity_path) == entity and not c.is_static:
             b = c.to_record_batch()
             col = [n for n in b.schema.names if n.endswith(":scalars") or n.endswith("translation")][0]
-            out.append((b.column("time").cast("int64").to_numpy(), b.column(col).to_pylist()))
+            out.append((b.column("time").cast("int64").to_pylist(), b.column(col).to_pylist()))
     return out
 
 loc = run_compare(Path(scn), ["none", "lowpass"], 4, sets)

@@ -83,7 +83,8 @@ def test_the_early_check_gives_the_resolved_numbers(built) -> None:
     resolved = resolve(scn, MINIMAL)
     for n, full in ((1, True), (7, False)):
         assert check_batch_early(scn, MINIMAL, n, full) == check_batch(resolved, n, full)
-    huge = load_scenario(MINIMAL, ["duration_s=1e7"])
+    rnd = "disturbance.base_rate.random=[{axis: pitch, psd: [[1, 0.05], [10, 0.05]]}]"
+    huge = load_scenario(MINIMAL, ["duration_s=1e7", rnd])  # its record is synthesised whole: 80 GB
     with pytest.raises(ScenarioError, match="needs about") as ei:
         check_batch_early(huge, MINIMAL, 1, True)
     assert ei.value.key == "duration_s" and ei.value.file == str(MINIMAL)
