@@ -46,11 +46,10 @@ from typing import Any, ClassVar, Literal
 import control
 import numpy as np
 import scipy.linalg
-from pydantic import Field, field_validator
 
 from filters.base import LTIDenoiser, check_finite
+from filters.params import KalmanAR2Params
 from models import noise
-from models.base.schema import Pos, StrictModel
 from models.gyro import ARNoise
 
 __all__ = [
@@ -63,37 +62,6 @@ __all__ = [
     "ar2_model",
     "steady_state_gain",
 ]
-
-
-class KalmanAR2Params(StrictModel):
-    """Parameters of ``kalman-ar2`` (seed §4); all stds per sample at the loop rate, deg/s."""
-
-    coefficients: list[float] = Field(
-        description="a1, a2 of seed eq. 15 (dimensionless), at the loop rate; the AR(2) must be stationary.",
-        min_length=2,
-        max_length=2,
-    )
-    process_std_dps: Pos = Field(description="Std of the AR driving noise w(k) (seed eq. 16), deg/s; Q = this^2.")
-    measurement_std_dps: Pos = Field(description="Std of the measurement noise V_k (seed eq. 17), deg/s; R = this^2.")
-    steady_state: bool = Field(
-        True,
-        description=(
-            "True: constant gain from the discrete Riccati equation (LTI, compiled in the loop); "
-            "false: filterpy's time-varying filter (Python step in the loop)."
-        ),
-    )
-    model_sample_hz: Pos | None = Field(
-        None,
-        description="Rate the AR model was identified at, Hz; if given it must equal the loop rate (else refused).",
-    )
-
-    @field_validator("coefficients")
-    @classmethod
-    def _stationary(cls, v: list[float]) -> list[float]:
-        worst = float(np.max(np.abs(noise.ar_roots(v))))
-        if not worst < 1.0 - 1e-12:
-            raise ValueError(f"AR(2) coefficients {v} are not stationary (a root has |z| = {worst:.6g} >= 1)")
-        return v
 
 
 def ar2_model(a1: float, a2: float, q: float, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -146,11 +114,7 @@ class _KalmanCommon:
     offline: ClassVar[bool] = False
 
     def _setup(self, params: KalmanAR2Params, sample_hz: float, n_axes: int) -> None:
-        if params.model_sample_hz is not None and not math.isclose(params.model_sample_hz, sample_hz, rel_tol=1e-12):
-            raise ValueError(
-                f"kalman-ar2: the AR model is defined at {params.model_sample_hz:g} Hz but the loop runs at "
-                f"{sample_hz:g} Hz; an AR model only holds at the rate it was identified at (refit it at the loop rate)"
-            )
+        params.check_rate(sample_hz)
         self.params = params
         self.sample_hz = float(sample_hz)
         self.n_axes = n_axes

@@ -36,15 +36,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import scipy.linalg
-from pydantic import Field, field_validator, model_validator
 
-from models import noise as noise_mod
-from models.base.schema import NonNeg, Pos, StrictModel
-from models.gimbal import AxisPlant, MotorParams
+from filters.params import ColoredPlantParams, KalmanColoredParams
 from models.plant_linear import plant_ss
 
 __all__ = [
@@ -56,125 +52,6 @@ __all__ = [
 
 _DEG = math.pi / 180.0
 _RRW = _DEG / 3600.0 / 60.0  # deg/h/sqrt(h) -> rad/s/sqrt(s)
-
-
-# ----------------------------------------------------------------------------- params
-
-
-class ColoredPlantParams(StrictModel):
-    """The linear plant of one axis, as :func:`models.plant_linear.plant_ss` takes it (SI)."""
-
-    inertia_kgm2: Pos = Field(description="Total inertia the motor accelerates (load + rotor), kg·m².")
-    viscous_nms_per_rad: NonNeg = Field(0.0, description="Viscous bearing friction, N·m·s/rad.")
-    cable_stiffness_nm_per_rad: NonNeg = Field(0.0, description="Cable-wrap stiffness, N·m/rad.")
-    sensor_gain: Pos = Field(1.0, description="Joint rate -> gyro axis factor (cos(elevation) on azimuth).")
-    amplifier: Literal["voltage", "current"] = Field(
-        description="voltage: u is the motor voltage, V; current: u is the torque command, N·m."
-    )
-    resistance_ohm: Pos = Field(1.0, description="Winding resistance, ohm (voltage amplifier only).")
-    inductance_h: NonNeg = Field(0.0, description="Winding inductance, H (voltage amplifier only; 0 = none).")
-    torque_constant_nm_per_a: Pos = Field(1.0, description="Kt, N·m/A (voltage amplifier: K = sqrt(Kt Ke)).")
-    back_emf_v_s_per_rad: Pos = Field(1.0, description="Ke, V·s/rad (voltage amplifier).")
-    motor_side_kgm2: NonNeg = Field(0.0, description="Two-mass mode: motor-side inertia, kg·m² (0 = rigid).")
-    load_kgm2: NonNeg = Field(0.0, description="Two-mass mode: load inertia, kg·m².")
-    mode_stiffness_nm_per_rad: NonNeg = Field(0.0, description="Two-mass mode: coupling stiffness, N·m/rad.")
-    mode_damping_nms_per_rad: NonNeg = Field(0.0, description="Two-mass mode: coupling damping, N·m·s/rad.")
-
-    def axis_plant(self) -> AxisPlant:
-        """As :class:`models.gimbal.AxisPlant` (Coulomb friction 0: not linear)."""
-        return AxisPlant(
-            inertia_kgm2=self.inertia_kgm2,
-            viscous_nms_per_rad=self.viscous_nms_per_rad,
-            coulomb_nm=0.0,
-            stiffness_nm_per_rad=self.cable_stiffness_nm_per_rad,
-            sensor_gain=self.sensor_gain,
-            motor_side_kgm2=self.motor_side_kgm2,
-            load_kgm2=self.load_kgm2,
-            mode_stiffness=self.mode_stiffness_nm_per_rad,
-            mode_damping=self.mode_damping_nms_per_rad,
-        )
-
-    def motor(self) -> MotorParams:
-        """As :class:`models.gimbal.MotorParams` (rotor inertia already in ``inertia_kgm2``)."""
-        return MotorParams(
-            resistance_ohm=self.resistance_ohm,
-            inductance_h=self.inductance_h,
-            torque_constant_nm_per_a=self.torque_constant_nm_per_a,
-            back_emf_v_s_per_rad=self.back_emf_v_s_per_rad,
-            rotor_inertia_kgm2=0.0,
-        )
-
-    @classmethod
-    def from_loop_parts(cls, plant: AxisPlant, motor: MotorParams, amplifier: str) -> ColoredPlantParams:
-        """From the runner's per-axis ``AxisPlant``, ``MotorParams`` and amplifier mode."""
-        return cls(
-            inertia_kgm2=plant.inertia_kgm2,
-            viscous_nms_per_rad=plant.viscous_nms_per_rad,
-            cable_stiffness_nm_per_rad=plant.stiffness_nm_per_rad,
-            sensor_gain=plant.sensor_gain,
-            amplifier=amplifier,
-            resistance_ohm=motor.resistance_ohm,
-            inductance_h=motor.inductance_h,
-            torque_constant_nm_per_a=motor.torque_constant_nm_per_a,
-            back_emf_v_s_per_rad=motor.back_emf_v_s_per_rad,
-            motor_side_kgm2=plant.motor_side_kgm2,
-            load_kgm2=plant.load_kgm2,
-            mode_stiffness_nm_per_rad=plant.mode_stiffness,
-            mode_damping_nms_per_rad=plant.mode_damping,
-        )
-
-
-class KalmanColoredParams(StrictModel):
-    """Parameters of ``kalman-colored`` (module docstring).  Gyro figures in deg/s at the loop rate."""
-
-    plants: list[ColoredPlantParams] = Field(
-        description="The plant of each axis (azimuth, elevation), or one plant for every axis.", min_length=1
-    )
-    disturbance_torque_nm_rthz: NonNeg = Field(
-        description="One-sided density of the white disturbance torque on the (load-side) rate, N·m/sqrt(Hz)."
-    )
-    disturbance_torque_rw_nm_s_rthz: NonNeg = Field(
-        0.0,
-        description="Random-walk disturbance torque: one-sided density of its rate of change, N·m/s/sqrt(Hz); "
-        "0 = no torque state.",
-    )
-    noise_model: Literal["ar", "gauss_markov", "none"] = Field(
-        description="Intrinsic noise states: ar (AR(p) of seed eq. 14), gauss_markov (one first-order process), none."
-    )
-    ar_coefficients: list[float] | None = Field(None, description="a_1 ... a_p of seed eq. 14 at the loop rate (ar).")
-    ar_driving_std_dps: NonNeg | None = Field(None, description="Std of the AR driving noise per sample, deg/s (ar).")
-    model_sample_hz: Pos | None = Field(
-        None, description="Rate the AR model is defined at, Hz; if given it must equal the loop rate."
-    )
-    gm_std_dps: NonNeg | None = Field(None, description="Stationary std of the Gauss-Markov noise, deg/s.")
-    gm_tau_s: Pos | None = Field(None, description="Correlation time of the Gauss-Markov noise, s.")
-    white_std_dps: Pos = Field(description="Per-sample std of the white measurement noise at the loop rate, deg/s (R).")
-    bias_random_walk_dph_rth: NonNeg = Field(
-        0.0, description="Bias random walk K, deg/h/sqrt(h) (IEEE Std 952 RRW); 0 = no bias state."
-    )
-    gyro_lp: list[float] | None = Field(
-        None,
-        description="The gyro bandwidth biquad at the loop rate (b0, b1, b2, a1, a2), as sim.core.kernel applies it.",
-        min_length=5,
-        max_length=5,
-    )
-
-    @field_validator("ar_coefficients")
-    @classmethod
-    def _stationary(cls, v: list[float] | None) -> list[float] | None:
-        if v is not None:
-            worst = float(np.max(np.abs(noise_mod.ar_roots(v))))
-            if not worst < 1.0 - 1e-12:
-                raise ValueError(f"AR coefficients {v} are not stationary (a root has |z| = {worst:.6g} >= 1)")
-        return v
-
-    @model_validator(mode="after")
-    def _complete(self) -> KalmanColoredParams:
-        if self.noise_model == "ar" and (self.ar_coefficients is None or self.ar_driving_std_dps is None):
-            raise ValueError("noise_model ar needs ar_coefficients and ar_driving_std_dps")
-        if self.noise_model == "gauss_markov" and (self.gm_std_dps is None or self.gm_tau_s is None):
-            raise ValueError("noise_model gauss_markov needs gm_std_dps and gm_tau_s")
-        return self
 
 
 # ------------------------------------------------------------------------------ model
@@ -234,11 +111,7 @@ def _van_loan(a: np.ndarray, b: np.ndarray, gq: np.ndarray, t: float) -> tuple[n
 
 def build_model(params: KalmanColoredParams, sample_hz: float, axis: int = 0) -> ColoredModel:
     """The discrete model of axis ``axis`` at ``sample_hz`` (module docstring)."""
-    if params.model_sample_hz is not None and not math.isclose(params.model_sample_hz, sample_hz, rel_tol=1e-12):
-        raise ValueError(
-            f"kalman-colored: the AR model is defined at {params.model_sample_hz:g} Hz but the loop runs at "
-            f"{sample_hz:g} Hz; an AR model only holds at the rate it was identified at"
-        )
+    params.check_rate(sample_hz)
     t = 1.0 / sample_hz
     pp = params.plants[axis] if len(params.plants) > 1 else params.plants[0]
     sys = plant_ss(pp.axis_plant(), pp.motor(), pp.amplifier)

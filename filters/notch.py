@@ -16,19 +16,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 import scipy.signal
-from pydantic import Field
 
 from filters.base import LTIDenoiser
-from models.base.schema import Pos, StrictModel
+from filters.params import NotchParams
 
 __all__ = ["NotchParams", "NotchDenoiser"]
-
-
-class NotchParams(StrictModel):
-    """Parameters of the notch denoiser."""
-
-    frequency_hz: Pos = Field(description="Notch (centre) frequency, Hz; below the Nyquist frequency.")
-    width_hz: Pos = Field(description="-3 dB width of the notch, Hz (quality factor Q = frequency_hz / width_hz).")
 
 
 class NotchDenoiser(LTIDenoiser):
@@ -39,16 +31,7 @@ class NotchDenoiser(LTIDenoiser):
 
     def __init__(self, params: NotchParams, sample_hz: float, n_axes: int = 2) -> None:
         super().__init__(sample_hz, n_axes)
-        nyq = sample_hz / 2
-        if params.frequency_hz >= nyq:
-            raise ValueError(
-                f"notch frequency_hz {params.frequency_hz:g} must be below the Nyquist frequency {nyq:g} Hz"
-            )
-        if params.width_hz >= min(params.frequency_hz, nyq - params.frequency_hz) * 2:
-            raise ValueError(
-                f"notch width_hz {params.width_hz:g} is too wide for a notch at {params.frequency_hz:g} Hz "
-                f"(it must be below twice the distance to 0 Hz and to the Nyquist frequency)"
-            )
+        params.check_rate(sample_hz)
         self.params = params
         self.quality = params.frequency_hz / params.width_hz
         b, a = scipy.signal.iirnotch(params.frequency_hz, self.quality, fs=sample_hz)

@@ -109,6 +109,7 @@ class Registry(Mapping[str, type]):
         self._find = find or (lambda: importlib.metadata.entry_points(group=group))
         self._builtins: dict[str, type] = {}
         self._lazy: dict[str, str] = {}  # built-ins not imported yet: name -> "module:attr"
+        self._lazy_params: dict[str, str] = {}  # their Params, light to import: name -> "module:attr"
         self._order: dict[str, None] = {}  # every built-in's name, in the order registered
         self._eps: dict[str, importlib.metadata.EntryPoint] | None = None  # discovered plug-ins
         self._loaded: dict[str, type] = {}
@@ -122,11 +123,24 @@ class Registry(Mapping[str, type]):
         self._lazy.pop(name or cls.name, None)
         return cls
 
-    def register_lazy(self, name: str, target: str) -> None:
+    def register_lazy(self, name: str, target: str, params: str | None = None) -> None:
         """Add a built-in by name, its class ``target`` (``"package.module:Class"``)
-        imported on the first lookup of ``name``."""
+        imported on the first lookup of ``name``; ``params``, its ``Params`` class in a
+        module light to import (:meth:`params_class`)."""
         self._lazy[name] = target
         self._order[name] = None
+        if params is not None:
+            self._lazy_params[name] = params
+
+    def params_class(self, name: str) -> type:
+        """The ``Params`` class of ``name``: of a built-in registered with its ``params``
+        target, imported from there without the class's own module (and its libraries);
+        else ``self[name].Params`` (a plug-in is loaded).  Raises as :meth:`__getitem__`."""
+        target = self._lazy_params.get(name)
+        if target is None or name in self.plugins() or name in self._broken:
+            return self[name].Params
+        module, _, attr = target.partition(":")
+        return getattr(importlib.import_module(module), attr)
 
     def _builtin(self, name: str) -> type:
         """The built-in ``name``, imported now if it was registered lazily."""

@@ -29,6 +29,7 @@ __all__ = [
     "REGISTRY",
     "register",
     "make_denoiser",
+    "check_denoiser_params",
     "known",
     "denoiser_class",
     "plugin_problems",
@@ -60,18 +61,22 @@ def register(cls: type) -> type:
 
 #: The built-in denoisers, imported on the first lookup of their name (the registry knows
 #: their names without them: a name it refuses costs no import of python-control, scipy or
-#: numba; ``tests/unit/filters/test_registry.py`` checks each class's ``name``).
+#: numba; ``tests/unit/filters/test_registry.py`` checks each class's ``name``), and their
+#: ``Params`` in the light :mod:`filters.params` (a parameter refused costs no import either).
 BUILTINS = {
-    "none": "filters.simple:NoneDenoiser",
-    "lowpass": "filters.simple:LowpassDenoiser",
-    "kalman-ar2": "filters.kalman_ar2:KalmanAR2Denoiser",
-    "kalman-colored": "filters.kalman_colored:KalmanColoredDenoiser",
-    "notch": "filters.notch:NotchDenoiser",
-    "wavelet": "filters.wavelet:WaveletDenoiser",
-    "wavelet-causal": "filters.wavelet_causal:CausalWaveletDenoiser",
+    "none": ("filters.simple:NoneDenoiser", "NoneParams"),
+    "lowpass": ("filters.simple:LowpassDenoiser", "LowpassParams"),
+    "kalman-ar2": ("filters.kalman_ar2:KalmanAR2Denoiser", "KalmanAR2Params"),
+    "kalman-colored": ("filters.kalman_colored:KalmanColoredDenoiser", "KalmanColoredParams"),
+    "notch": ("filters.notch:NotchDenoiser", "NotchParams"),
+    "wavelet": ("filters.wavelet:WaveletDenoiser", "WaveletParams"),
+    "wavelet-causal": ("filters.wavelet_causal:CausalWaveletDenoiser", "CausalWaveletParams"),
 }
-for _name, _target in BUILTINS.items():
-    REGISTRY.register_lazy(_name, _target)
+for _name, (_target, _params) in BUILTINS.items():
+    REGISTRY.register_lazy(_name, _target, f"filters.params:{_params}")
+#: The built-ins that are offline (non-causal: ``offline = True``), refused in the loop
+#: without importing them (``tests/unit/filters/test_registry.py`` checks the set).
+OFFLINE_BUILTINS = frozenset({"wavelet"})
 
 
 def known() -> list[str]:
@@ -127,16 +132,7 @@ def make_denoiser(
             given = {**derive(gyro, sample_hz, plant).model_dump(), **given}
         except ValueError as exc:
             raise DenoiserSpecError("denoiser.params.from_plant", str(exc)) from None
-    try:
-        params = cls.Params(**given)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = error_key(err)  # empty for a check across parameters
-        key = f"denoiser.params.{loc}" if loc else "denoiser.params"
-        raise DenoiserSpecError(key, error_message(err)) from None
-    bad = insane_number(params)  # a plug-in's Params that is not a StrictModel: its defaults too
-    if bad is not None:
-        raise DenoiserSpecError(".".join(k for k in ("denoiser.params", bad[0]) if k), sane_range_message(bad[1]))
+    params = _params(cls.Params, given, sample_hz)
     try:
         den = cls(params, sample_hz, n_axes)
     except ValueError as exc:
@@ -148,7 +144,59 @@ def make_denoiser(
             "denoiser.name", f"denoiser '{cfg.name}' ({REGISTRY.origin(cfg.name)}): " + "; ".join(problems)
         )
     if getattr(den, "offline", False):
-        raise DenoiserSpecError(
-            "denoiser.name", f"'{cfg.name}' is an offline (non-causal) denoiser; it cannot run in the loop"
-        )
+        raise DenoiserSpecError("denoiser.name", _offline_message(cfg.name))
     return den
+
+
+def _offline_message(name: str) -> str:
+    return f"'{name}' is an offline (non-causal) denoiser; it cannot run in the loop"
+
+
+def _params(params_cls: type, given: dict, sample_hz: float, derived: bool = False) -> Any:
+    """``params_cls(**given)``, checked as :func:`make_denoiser` checks it (the schema, the
+    sane range of every number, ``check_rate(sample_hz)`` if the class has it); ``derived``:
+    some parameters are still to be derived from the gyro or the plant, so a missing one,
+    and the checks of the whole, are left to :func:`make_denoiser`.  Returns None then."""
+    try:
+        params = params_cls(**given)
+    except ValidationError as exc:
+        errs = [e for e in exc.errors() if not (derived and e.get("type") == "missing")]
+        if not errs:
+            return None
+        loc = error_key(errs[0])  # empty for a check across parameters
+        key = f"denoiser.params.{loc}" if loc else "denoiser.params"
+        raise DenoiserSpecError(key, error_message(errs[0])) from None
+    if derived:
+        return None
+    bad = insane_number(params)  # a plug-in's Params that is not a StrictModel: its defaults too
+    if bad is not None:
+        raise DenoiserSpecError(".".join(k for k in ("denoiser.params", bad[0]) if k), sane_range_message(bad[1]))
+    check = getattr(params, "check_rate", None)
+    if callable(check):
+        try:
+            check(sample_hz)
+        except ValueError as exc:
+            raise DenoiserSpecError("denoiser.params", str(exc)) from None
+    return params
+
+
+def check_denoiser_params(cfg: DenoiserConfig, sample_hz: float) -> None:
+    """Refuse the configured denoiser's name (unknown, or an offline built-in) or its
+    parameters as :func:`make_denoiser` would (in the loop),
+    before its class (and its libraries: python-control, scipy, numba, PyWavelets) is
+    imported: a built-in's ``Params`` is in :mod:`filters.params`
+    (:meth:`filters.plugins.Registry.params_class`); a plug-in is loaded.
+
+    Parameters given beside ``from_gyro`` / ``from_plant`` are checked on their own (the
+    derived ones complete them when the denoiser is built)."""
+    if cfg.name not in REGISTRY:
+        raise DenoiserSpecError("denoiser.name", REGISTRY.unknown_message(cfg.name))
+    if cfg.name in OFFLINE_BUILTINS and REGISTRY.origin(cfg.name) == "built-in":
+        raise DenoiserSpecError("denoiser.name", _offline_message(cfg.name))
+    try:
+        params_cls = REGISTRY.params_class(cfg.name)
+    except PluginError as exc:
+        raise DenoiserSpecError("denoiser.name", str(exc)) from None
+    given = dict(cfg.params)
+    derived = bool(given.pop("from_gyro", False)) | bool(given.pop("from_plant", False))
+    _params(params_cls, given, sample_hz, derived)

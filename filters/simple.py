@@ -6,23 +6,11 @@ from typing import ClassVar
 
 import numpy as np
 import scipy.signal
-from pydantic import Field
 
 from filters.base import LTIDenoiser
-from models.base.schema import Pos, StrictModel
+from filters.params import LowpassParams, NoneParams
 
 __all__ = ["NoneDenoiser", "LowpassDenoiser", "NoneParams", "LowpassParams"]
-
-
-class NoneParams(StrictModel):
-    """``none`` takes no parameters."""
-
-
-class LowpassParams(StrictModel):
-    """Parameters of the Butterworth low-pass denoiser."""
-
-    cutoff_hz: Pos = Field(150.0, description="-3 dB cutoff, Hz (below the Nyquist frequency).")
-    order: int = Field(2, ge=1, le=8, description="Butterworth order.")
 
 
 class NoneDenoiser(LTIDenoiser):
@@ -45,8 +33,7 @@ class LowpassDenoiser(LTIDenoiser):
 
     def __init__(self, params: LowpassParams, sample_hz: float, n_axes: int = 2) -> None:
         super().__init__(sample_hz, n_axes)
-        if params.cutoff_hz >= sample_hz / 2:
-            raise ValueError(f"cutoff_hz {params.cutoff_hz} must be below the Nyquist frequency {sample_hz / 2} Hz")
+        params.check_rate(sample_hz)
         z, p, k = scipy.signal.butter(params.order, params.cutoff_hz, fs=sample_hz, output="zpk")
         a, b, c, d = scipy.signal.zpk2ss(z, p, k)
         n = a.shape[0]

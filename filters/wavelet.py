@@ -52,10 +52,9 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 import pywt
-from pydantic import Field
 
 from filters.base import check_finite
-from models.base.schema import Pos, StrictModel
+from filters.params import ThresholdName, WaveletParams
 
 __all__ = [
     "WaveletParams",
@@ -68,7 +67,6 @@ __all__ = [
 ]
 
 THRESHOLDS = ("seed", "universal", "bayes", "level")
-ThresholdName = Literal["seed", "universal", "bayes", "level"]
 
 
 def _dilate(f: np.ndarray, factor: int) -> np.ndarray:
@@ -221,16 +219,6 @@ def wavelet_denoise(
     # coeffs = [cA_M, cD_M, ..., cD_1]; cD_j sits at index M - j + 1 and gets t[j - 1]
     new = [coeffs[0]] + [pywt.threshold(coeffs[i], t[level - i], mode=mode) for i in range(1, level + 1)]
     return pywt.waverec(new, wavelet, mode=extension)[: x.size]
-
-
-class WaveletParams(StrictModel):
-    """Parameters of the offline ``wavelet`` denoiser (seed §5)."""
-
-    wavelet: str = Field("db4", description="pywt wavelet name (the seed: db4).")
-    level: int = Field(8, ge=1, le=16, description="Number of decomposition levels M (the seed: 8).")
-    threshold: ThresholdName = Field("seed", description="seed (eq. 25-27), universal, bayes or level (MAD per level).")
-    coarse_factor: Pos = Field(1.0, description="Factor on the coarsest level's threshold (the seed raises it).")
-    mode: Literal["soft", "hard"] = Field("soft", description="Thresholding rule (the seed: soft, eq. 20 corrected).")
 
 
 class WaveletDenoiser:

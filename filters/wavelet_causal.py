@@ -78,16 +78,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import control
 import numba as nb
 import numpy as np
 import pywt
-from pydantic import Field, model_validator
 
 from filters.base import check_finite
-from models.base.schema import NonNeg, Pos, StrictModel
+from filters.params import CausalWaveletParams
 
 __all__ = [
     "CausalWaveletParams",
@@ -98,37 +97,6 @@ __all__ = [
     "bench_cost",
     "min_phase_lowpass",
 ]
-
-
-class CausalWaveletParams(StrictModel):
-    """Parameters of ``wavelet-causal`` (module docstring)."""
-
-    wavelet: str = Field("haar", description="pywt orthogonal wavelet whose scaling filter is the low-pass (haar).")
-    levels: int = Field(
-        2, ge=1, le=8, description="Number of detail bands M; each level doubles the small-signal delay."
-    )
-    threshold_k: NonNeg = Field(3.0, description="T_j = threshold_k * sigma_j (sigma_j: noise std in band j).")
-    thresholds_dps: list[NonNeg] | None = Field(
-        None, description="Fixed thresholds per level, finest first, deg/s (overrides threshold_k and sigma)."
-    )
-    noise_std_dps: NonNeg | None = Field(
-        None, description="White input-noise std per sample, deg/s; default: estimated online from band 1."
-    )
-    sigma_time_s: Pos = Field(1.0, description="Time constant of the online noise estimate, s.")
-    noise_probe: str = Field(
-        "db4",
-        description="Wavelet whose high-pass (unit norm) estimates the noise std online (db4: 4 vanishing moments).",
-    )
-    mode: Literal["soft", "hard"] = Field("soft", description="Thresholding rule (soft, as the seed).")
-
-    @model_validator(mode="after")
-    def _consistent(self) -> CausalWaveletParams:
-        if self.thresholds_dps is not None:
-            if len(self.thresholds_dps) != self.levels:
-                raise ValueError(f"thresholds_dps has {len(self.thresholds_dps)} values for {self.levels} levels")
-            if self.noise_std_dps is not None:
-                raise ValueError("give thresholds_dps or noise_std_dps, not both")
-        return self
 
 
 def min_phase_lowpass(wavelet: str) -> np.ndarray:

@@ -67,8 +67,7 @@ def _check_table(rows: list[tuple[float, float]]) -> list[tuple[float, float]]:
     for i in range(1, len(freqs)):
         if not freqs[i] > freqs[i - 1]:
             raise ValueError(
-                f"frequencies must be strictly increasing: row {i} has {freqs[i]} Hz "
-                f"after {freqs[i - 1]} Hz"
+                f"frequencies must be strictly increasing: row {i} has {freqs[i]} Hz after {freqs[i - 1]} Hz"
             )
     return rows
 
@@ -120,9 +119,7 @@ class RateProfile(StrictModel):
         min_length=1,
         description="Column name of the rate about each axis given, e.g. {roll: p_dps}.",
     )
-    units: Literal["dps", "rps"] = Field(
-        "dps", description="Units of the rate columns: dps = deg/s, rps = rad/s."
-    )
+    units: Literal["dps", "rps"] = Field("dps", description="Units of the rate columns: dps = deg/s, rps = rad/s.")
     repeat: bool = Field(
         False,
         description=(
@@ -165,9 +162,7 @@ class BaseRateConfig(StrictModel):
     """Prescribed angular rate of the vehicle: the sum of all components per axis."""
 
     sines: list[RateSine] = Field(default_factory=list, description="Sinusoidal rates.")
-    random: list[RatePSD] = Field(
-        default_factory=list, description="Random rates, each given by its one-sided PSD."
-    )
+    random: list[RatePSD] = Field(default_factory=list, description="Random rates, each given by its one-sided PSD.")
     profile_csv: RateProfile | None = Field(None, description="A rate history from a CSV file.")
 
 
@@ -184,9 +179,7 @@ class LinearVibrationConfig(StrictModel):
 class DisturbanceConfig(StrictModel):
     """The ``disturbance`` section of a scenario: the motion of the vehicle."""
 
-    base_rate: BaseRateConfig = Field(
-        default_factory=BaseRateConfig, description="Angular rate of the vehicle."
-    )
+    base_rate: BaseRateConfig = Field(default_factory=BaseRateConfig, description="Angular rate of the vehicle.")
     linear_vibration: LinearVibrationConfig = Field(
         default_factory=LinearVibrationConfig, description="Linear vibration of the vehicle."
     )

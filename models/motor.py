@@ -45,30 +45,16 @@ REQUIRED_FIELDS: tuple[str, ...] = (
 class MotorConfig(StrictModel):
     """The ``motor`` section of a gimbal axis (SI units; see the module docstring)."""
 
-    preset: str | None = Field(
-        None, description="Name of a motor preset (models/presets/motors/NAME.yaml)."
-    )
-    source: str | None = Field(
-        None, description="Where the values come from (datasheet, revision, page, notes)."
-    )
-    resistance_ohm: Pos | None = Field(
-        None, description="Terminal (line-to-line) winding resistance R, ohm."
-    )
-    inductance_h: NonNeg | None = Field(
-        None, description="Terminal (line-to-line) winding inductance L, H."
-    )
-    torque_constant_nm_per_a: Pos | None = Field(
-        None, description="Torque constant (torque sensitivity) Kt, N·m/A."
-    )
+    preset: str | None = Field(None, description="Name of a motor preset (models/presets/motors/NAME.yaml).")
+    source: str | None = Field(None, description="Where the values come from (datasheet, revision, page, notes).")
+    resistance_ohm: Pos | None = Field(None, description="Terminal (line-to-line) winding resistance R, ohm.")
+    inductance_h: NonNeg | None = Field(None, description="Terminal (line-to-line) winding inductance L, H.")
+    torque_constant_nm_per_a: Pos | None = Field(None, description="Torque constant (torque sensitivity) Kt, N·m/A.")
     back_emf_v_s_per_rad: Pos | None = Field(
         None, description="Back-EMF constant Ke, V·s/rad (equals Kt in SI for an ideal motor)."
     )
-    rotor_inertia_kgm2: NonNeg | None = Field(
-        None, description="Rotor moment of inertia about the axis, kg·m^2."
-    )
-    peak_current_a: Pos | None = Field(
-        None, description="Peak (saturation) current, A: the motor current limit."
-    )
+    rotor_inertia_kgm2: NonNeg | None = Field(None, description="Rotor moment of inertia about the axis, kg·m^2.")
+    peak_current_a: Pos | None = Field(None, description="Peak (saturation) current, A: the motor current limit.")
 
 
 def list_motor_presets() -> list[str]:
@@ -146,7 +132,5 @@ def resolve_motor(cfg: MotorConfig, key: str, file: str | Path | None = None) ->
                 hint = f"preset {cfg.preset!r} has none, or the scenario unset it"
             else:
                 hint = f"set it here or name a preset: {', '.join(list_motor_presets())}"
-            raise ScenarioError(
-                file, f"{key}.{field}", f"{field} is required (no preset gives it); {hint}"
-            )
+            raise ScenarioError(file, f"{key}.{field}", f"{field} is required (no preset gives it); {hint}")
     return MotorConfig.model_validate(merged)

@@ -255,7 +255,7 @@ def compare(
     ] = None,
 ) -> None:
     """Compare configurations (or denoisers) in the loop on the same seeds: LOS error with CIs, paired differences."""
-    _check_executor("compare", executor, address)
+    _check_executor("compare", executor, address, scenario)
     if seeds_per_task is not None and executor != "ray":
         _usage_fail("compare", "--seeds-per-task", "batches of seeds are tasks of --executor ray")
     if configs is not None and denoisers is not None:
@@ -268,7 +268,7 @@ def compare(
     try:
         if configs is None:
             specs = _denoiser_specs(
-                denoisers or "none,lowpass", "compare", then=lambda: _check_scenario(scenario, sets)
+                denoisers or "none,lowpass", "compare", then=lambda: _check_scenario(scenario, sets, True)
             )
         else:
             from sim.studies.compare_configs import load_configs
@@ -302,7 +302,7 @@ def sweep(
     from sim.output.progress import Progress, counted
     from sim.studies.sweep import load_sweep, run_sweep
 
-    _check_executor("sweep", executor, address)
+    _check_executor("sweep", executor, address, sweep_file)
     try:
         cfg = load_sweep(sweep_file)
         dest = resolve_out(out, [sweep_file], lambda: cfg.name, command="sweep", writer_name=cfg.name, keep=True)
@@ -407,7 +407,7 @@ def analyze(
     strict: StrictOpt = False,
 ) -> None:
     """Linear-model analysis: margins, isolation, predicted LOS metrics and jitter budget, checked in the simulator."""
-    _check_scenario(scenario, _sets(set_, strict))
+    _check_scenario(scenario, _sets(set_, strict), resolvable=True)
     from sim.output.analyze_report import analyze_main
 
     try:

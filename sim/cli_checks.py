@@ -1,6 +1,7 @@
 """The light checks of the command line (``sim.cli``) that run before a command imports the
 modules of its work: the one-line failure (``losim: COMMAND: OPTION: MESSAGE``, exit code 2,
-docs/errors.md), the denoiser list, the executor, and the scenario's own schema."""
+docs/errors.md), the denoiser list, the executor (and the Ray address), and the scenario's
+own schema."""
 
 from __future__ import annotations
 
@@ -64,6 +65,8 @@ def _denoiser_specs(
             key = denoiser_key(spec)
         except SpecError as exc:  # a parameter value that is not plain YAML data
             fail(str(exc))
+        if (why := _spec_problem(spec)) is not None:
+            fail(why)
         if (first := seen.get(key)) is not None:
             fail(
                 f"'{spec}' is given twice"
@@ -74,15 +77,59 @@ def _denoiser_specs(
     return specs
 
 
-def _check_executor(command: str, executor: str, address: str | None) -> None:
-    """``--executor`` of ``command`` is local or ray; ``--address`` only goes with ray."""
+def _spec_problem(spec: str) -> str | None:
+    """What the denoiser of ``spec`` (well-formed) refuses whatever the command: an unknown
+    name, a broken plug-in, a parameter its ``Params`` does not have or of the wrong type;
+    found from the light ``Params`` (:meth:`filters.plugins.Registry.params_class`), before
+    the denoisers' libraries are imported.  A missing parameter is left to the command (the
+    scenario, the gyro, the plant or the record may complete it)."""
+    from pydantic import ValidationError
+
+    from filters.plugins import PluginError
+    from filters.registry import REGISTRY
+    from filters.spec import parse_denoiser_spec
+    from models.base.schema import error_key, error_message
+
+    name, params = parse_denoiser_spec(spec)
+    if name not in REGISTRY:
+        return REGISTRY.unknown_message(name)
+    try:
+        params_cls = REGISTRY.params_class(name)
+    except PluginError as exc:
+        return str(exc)
+    given = {k: v for k, v in params.items() if k not in ("from_gyro", "from_plant")}
+    try:
+        params_cls(**given)
+    except ValidationError as exc:
+        errs = [e for e in exc.errors() if e.get("type") != "missing"]
+        if errs:
+            loc = error_key(errs[0])
+            return f"'{spec}': {loc + ': ' if loc else ''}{error_message(errs[0])}"
+    except (TypeError, ValueError) as exc:  # a plug-in's Params that is not a pydantic model
+        return f"'{spec}': {exc}"
+    return None
+
+
+def _check_executor(command: str, executor: str, address: str | None, file: Path | None = None) -> None:
+    """``--executor`` of ``command`` is local or ray; ``--address`` only goes with ray, and
+    something that speaks Ray's protocol answers there (a TCP connect and the gRPC
+    preface, within :data:`sim.studies.executors.CONNECT_TIMEOUT_S`), found before Ray is
+    imported (seconds) and before the scenario is read; refused as ``losim: FILE: --address:
+    ...`` (``file``: the command's scenario or sweep file) as the study itself refuses it."""
     if executor not in ("local", "ray"):
         _usage_fail(command, "--executor", f"'{executor}' is not one of local, ray")
     if address is not None and executor != "ray":
         _usage_fail(command, "--address", f"a Ray cluster address needs --executor ray (the executor is {executor})")
+    if address is not None:
+        from sim.studies.executors import check_address
+
+        try:
+            check_address(address, file)
+        except ScenarioError as exc:
+            _fail(exc.one_line())
 
 
-def _check_scenario(scenario: Path, sets: list[str]) -> None:
+def _check_scenario(scenario: Path, sets: list[str], resolvable: bool = False) -> None:
     """Refuse ``scenario`` with ``sets`` for what its schema refuses (YAML, schema, ``--set``:
     ``sim.core.scenario.load_scenario``) before a command imports the modules of its work.
 
@@ -92,10 +139,18 @@ def _check_scenario(scenario: Path, sets: list[str]) -> None:
     matplotlib, rerun: seconds) only once its input has passed these checks, so a refusal
     of the input takes well under a second (``tests/unit/test_import_light.py``).  The
     commands whose own code loads the scenario first (``run``, ``validate``) need not call it.
+
+    ``resolvable``: the command resolves the scenario as it is (``analyze``, ``compare
+    --denoisers``), so what :func:`sim.core.resolve.check_light` refuses (its denoiser's and
+    blocks' parameters, the files it loads) is refused here too, before those imports.
     """
     from sim.core.scenario import load_scenario
 
     try:
-        load_scenario(scenario, sets)
+        scn = load_scenario(scenario, sets)
+        if resolvable:
+            from sim.core.resolve import check_light
+
+            check_light(scn, scenario)
     except ScenarioError as exc:
         _fail(exc.one_line())

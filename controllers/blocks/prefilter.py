@@ -20,10 +20,9 @@ import math
 import control
 import numba as nb
 import numpy as np
-from pydantic import Field
 
 from controllers.blocks.base import Block, KernelFace
-from models.base.schema import Pos, StrictModel
+from controllers.blocks.params import PrefilterParams
 
 __all__ = ["Prefilter", "PrefilterParams", "prefilter_block", "step"]
 
@@ -31,12 +30,6 @@ PARAMS = ("alpha",)
 STATES = ("rf",)
 ALPHA = 0
 RF = 0
-
-
-class PrefilterParams(StrictModel):
-    """Parameters of ``blocks.prefilter``."""
-
-    cutoff_hz: Pos = Field(description="Corner frequency of the first-order command low-pass, Hz.")
 
 
 @nb.njit(cache=True, inline="always")
@@ -49,8 +42,7 @@ def step(P, S, r, a, p0, s0, rr):  # pragma: no cover - compiled
 
 def prefilter_block(params: PrefilterParams, control_hz: float, n_axes: int = 2) -> Block:
     """The prefilter of every axis."""
-    if params.cutoff_hz >= control_hz / 2:
-        raise ValueError(f"cutoff_hz ({params.cutoff_hz:g}) must be below control_hz / 2 ({control_hz / 2:g})")
+    params.check_rate(control_hz)
     dt = 1.0 / control_hz
     p = math.exp(-2 * math.pi * params.cutoff_hz * dt)
     alpha = 1.0 - p

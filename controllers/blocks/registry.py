@@ -27,4 +27,4 @@ def _problems(name: str, cls: type) -> list[str]:
 #: Optional blocks by name: the built-ins below, plus the plug-ins of ``losim.blocks``.
 BLOCKS = Registry("losim.blocks", "block", check=_problems)
 #: The built-ins, imported on the first lookup of their name (as the denoisers').
-BLOCKS.register_lazy("prefilter", "controllers.blocks.prefilter:Prefilter")
+BLOCKS.register_lazy("prefilter", "controllers.blocks.prefilter:Prefilter", "controllers.blocks.params:PrefilterParams")

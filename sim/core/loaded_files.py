@@ -32,8 +32,6 @@ import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import mujoco
-
 from models.base.errors import ScenarioError
 from models.base.textfile import check_regular, read_text, size_text
 from models.base.yamlio import is_file
@@ -41,7 +39,12 @@ from models.disturbance_profile import MAX_PROFILE_BYTES
 from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT
 
 if TYPE_CHECKING:
+    import mujoco
+
     from sim.core.scenario import Scenario
+
+# Importing this module is light: MuJoCo is imported by :func:`compile_model`, so the reads
+# and checks before it (the profile CSV, the model file's text) cost no second of imports.
 
 __all__ = [
     "MAX_MODEL_BYTES",
@@ -165,6 +168,8 @@ def read_model_file(scn: Scenario, file: Path | None) -> str:
 def compile_model(xml: str, scn: Scenario, file: Path | None) -> mujoco.MjModel:
     """MuJoCo's model of ``xml``; a model that does not compile, or lacks the generated
     model's sensors, is refused against ``gimbal.model_file`` (and its file)."""
+    import mujoco
+
     where = file
     if scn.gimbal.model_file:
         where = Path(

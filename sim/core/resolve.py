@@ -54,6 +54,7 @@ __all__ = [
     "Resolved",
     "resolve",
     "check_spec",
+    "check_light",
     "ensure_winding",
     "pin_gains",
     "resolve_pinned",
@@ -185,10 +186,8 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     Raises :class:`ScenarioError` (file and key named) for anything the scenario cannot do.
     """
     file = Path(file) if file is not None else None
-    gyro = resolve_gyro(scn.gyro, file)
-    check_latency(scn, gyro.latency_s, file)
-    motors, peaks = _motor_params(scn, file)
-    _check_names(scn, file)
+    design = design and scn.controller.closed_loop is not None
+    gyro, motors, peaks, model_xml = _light(scn, file, design)
     # the checks above need none of these (seconds of imports: MuJoCo, numba, python-control, scipy)
 
     from controllers.blocks.amplifier import amplifier_block
@@ -201,7 +200,7 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     from filters.registry import DenoiserSpecError, make_denoiser
     from models.gimbal import axis_plants, build_mjcf
     from models.gyro_signal import gyro_signal
-    from sim.core.loaded_files import check_profile_csv, compile_model, read_model_file
+    from sim.core.loaded_files import compile_model
 
     amp = scn.motor.amplifier
     try:
@@ -211,17 +210,10 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
         key = "gyro.bandwidth_hz" if gyro.bandwidth_hz is not None else "gyro"
         why = exc.args[-1] if exc.args else type(exc).__name__
         raise ScenarioError(file, key, f"the gyro's signal path cannot be built from these numbers ({why})") from None
-    check_profile_csv(scn, file)
-    if scn.gimbal.model_file:
-        xml = read_model_file(scn, file)
+    if model_xml is not None:
+        xml = model_xml
     else:
         cur_lim = amp.current_limit_a or min(peaks.values())
-        if amp.mode == "current" and not math.isfinite(cur_lim):
-            raise ScenarioError(
-                file,
-                "motor.amplifier.current_limit_a",
-                "required for a current amplifier (no motor peak current known)",
-            )
         xml = build_mjcf(
             scn.gimbal,
             motors,
@@ -271,10 +263,8 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
 
     blocks = blocks_with(kp0, ki0)
     kp, ki = list(kp0), list(ki0)
-    design = design and ctl.closed_loop is not None
     if design:
         spec = ctl.closed_loop
-        check_spec(scn, gyro, file)
         for i, axis in enumerate(AXES):
             with _linear_model(file, "controller.closed_loop", axis):
                 kp[i], ki[i] = design_pi(loop_of(i, axis, blocks), spec)
@@ -298,6 +288,41 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     out = Resolved(scn, file, xml, motors, plants, loops, reports, gyro, signal, limits, blocks)
     out.__dict__["model"] = model  # compiled once, above
     return out
+
+
+def check_light(scn: Scenario, file: str | Path | None = None, *, design: bool = True) -> None:
+    """Refuse what :func:`resolve` refuses before it imports the simulation's libraries
+    (MuJoCo, numba, python-control, scipy: seconds), in well under a second: the gyro and
+    motor presets, the gyro latency's cap, the denoiser's and the optional blocks' names and
+    parameters, the files the scenario loads (profile CSV, ``gimbal.model_file``'s text),
+    the current limit of a current amplifier, and with ``design`` a ``closed_loop`` spec's
+    frequency (:func:`check_spec`).  A command that resolves several scenarios (``compare``)
+    runs it on every one first."""
+    file = Path(file) if file is not None else None
+    _light(scn, file, design and scn.controller.closed_loop is not None)
+
+
+def _light(
+    scn: Scenario, file: Path | None, design: bool
+) -> tuple[GyroConfig, dict[str, MotorParams], dict[str, float], str | None]:
+    """:func:`check_light`; the gyro, motors, their peak currents and the model file's text
+    (None: the gimbal is generated) for :func:`resolve`."""
+    from sim.core.loaded_files import check_profile_csv, read_model_file
+
+    gyro = resolve_gyro(scn.gyro, file)
+    check_latency(scn, gyro.latency_s, file)
+    motors, peaks = _motor_params(scn, file)
+    _check_plugins(scn, file)
+    check_profile_csv(scn, file)
+    xml = read_model_file(scn, file) if scn.gimbal.model_file else None
+    amp = scn.motor.amplifier
+    if xml is None and amp.mode == "current" and not math.isfinite(amp.current_limit_a or min(peaks.values())):
+        raise ScenarioError(
+            file, "motor.amplifier.current_limit_a", "required for a current amplifier (no motor peak current known)"
+        )
+    if design:
+        check_spec(scn, gyro, file)
+    return gyro, motors, peaks, xml
 
 
 def check_spec(scn: Scenario, gyro: GyroConfig, file: Path | None) -> None:
@@ -348,8 +373,6 @@ def resolve_pinned(scn: Scenario, file: str | Path | None, gains_from: Resolved)
 
 def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
     """The optional blocks the scenario switches on (``blocks.<name>``), in the order given."""
-    from pydantic import ValidationError
-
     from controllers.blocks.registry import BLOCKS
     from filters.plugins import PluginError, UnknownNameError
 
@@ -359,34 +382,58 @@ def _optional_blocks(scn: Scenario, file: Path | None) -> tuple[Block, ...]:
             cls = BLOCKS[name]
         except (UnknownNameError, PluginError) as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
+        bparams = _block_params(cls.Params, name, params, scn, file)
         try:
-            bparams = cls.Params(**(params or {}))
-            bad = insane_number(bparams)  # a plug-in's Params that is not a StrictModel: its defaults too
-            if bad is not None:
-                key = ".".join(k for k in (f"blocks.{name}", bad[0]) if k)
-                raise ScenarioError(file, key, sane_range_message(bad[1]))
             out.append(cls.build(bparams, scn))
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            loc = error_key(err)
-            raise ScenarioError(file, f"blocks.{name}.{loc}", error_message(err)) from None
         except ValueError as exc:
             raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
     return tuple(out)
 
 
-def _check_names(scn: Scenario, file: Path | None) -> None:
-    """Refuse an unknown ``denoiser.name`` or ``blocks.<name>`` before anything is imported
-    for them: the registries know their names without importing the classes
-    (:meth:`filters.plugins.Registry.register_lazy`)."""
-    from controllers.blocks.registry import BLOCKS
-    from filters.registry import REGISTRY
+def _block_params(params_cls: type, name: str, params: dict | None, scn: Scenario, file: Path | None):
+    """``params_cls(**params)`` of ``blocks.<name>``: its schema, the sane range of every
+    number, and its ``check_rate(control_hz)`` if it has one (:mod:`controllers.blocks.params`)."""
+    from pydantic import ValidationError
 
-    if scn.denoiser.name not in REGISTRY:
-        raise ScenarioError(file, "denoiser.name", REGISTRY.unknown_message(scn.denoiser.name))
-    for name in scn.blocks or {}:
+    try:
+        bparams = params_cls(**(params or {}))
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise ScenarioError(file, f"blocks.{name}.{error_key(err)}".rstrip("."), error_message(err)) from None
+    bad = insane_number(bparams)  # a plug-in's Params that is not a StrictModel: its defaults too
+    if bad is not None:
+        raise ScenarioError(file, ".".join(k for k in (f"blocks.{name}", bad[0]) if k), sane_range_message(bad[1]))
+    check = getattr(bparams, "check_rate", None)
+    if callable(check):
+        try:
+            check(scn.control_hz)
+        except ValueError as exc:
+            raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
+    return bparams
+
+
+def _check_plugins(scn: Scenario, file: Path | None) -> None:
+    """Refuse an unknown ``denoiser.name`` or ``blocks.<name>``, or parameters of theirs
+    that their schema refuses, before anything is imported for them: the registries know
+    the built-ins' names and ``Params`` without importing the classes
+    (:meth:`filters.plugins.Registry.params_class`, :mod:`filters.params`,
+    :mod:`controllers.blocks.params`)."""
+    from controllers.blocks.registry import BLOCKS
+    from filters.plugins import PluginError
+    from filters.registry import DenoiserSpecError, check_denoiser_params
+
+    try:
+        check_denoiser_params(scn.denoiser, scn.control_hz)
+    except DenoiserSpecError as exc:
+        raise ScenarioError(file, exc.key, str(exc)) from None
+    for name, params in (scn.blocks or {}).items():
         if name not in BLOCKS:
             raise ScenarioError(file, f"blocks.{name}", BLOCKS.unknown_message(name))
+        try:
+            params_cls = BLOCKS.params_class(name)
+        except PluginError as exc:
+            raise ScenarioError(file, f"blocks.{name}", str(exc)) from None
+        _block_params(params_cls, name, params, scn, file)
 
 
 @contextmanager

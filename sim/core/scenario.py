@@ -192,7 +192,8 @@ class Scenario(StrictModel):
         if abs(ratio - round(ratio)) > 4.0 * sys.float_info.epsilon * max(1.0, ratio) or round(ratio) < 1:
             raise KeyedValueError(
                 "control_hz",
-                f"physics_hz ({self.physics_hz:.17g}) must be an integer multiple of control_hz ({self.control_hz:.17g})",
+                f"physics_hz ({self.physics_hz:.17g}) must be an integer multiple of control_hz "
+                f"({self.control_hz:.17g})",
             )
         if round(ratio) > MAX_SUBSTEPS:
             raise KeyedValueError(

@@ -137,7 +137,7 @@ def compare_main(
     from sim.core.limits import check_disk
     from sim.core.outdir import resolve_out
     from sim.core.scenario import load_scenario
-    from sim.studies.compare_configs import load_configs
+    from sim.studies.compare_configs import check_configs_light, denoiser_configs, load_configs
 
     configs = load_configs(configs_file) if configs_file is not None else {}  # the file alone first
     scn = load_scenario(path, sets)
@@ -146,10 +146,14 @@ def compare_main(
         inputs += [("the --configs file", configs_file), *config_inputs(path, sets, configs)]
         n_configs = len(configs)
     else:
+        n_configs = len(denoisers)
+    # every configuration's light checks (its denoiser's parameters, its files), before the
+    # simulation's libraries are imported (sim.studies.compare: seconds)
+    check_configs_light(path, sets, configs or denoiser_configs(denoisers), configs_file)
+    if configs_file is None:
         from sim.studies.compare import check_denoisers
 
         check_denoisers(denoisers, path)
-        n_configs = len(denoisers)
     # before any run: the folder, the files it must not hold, the disk space
     out = resolve_out(out, inputs, lambda: scn.name, "-compare", command="compare")
     check_disk(scn, Path(out), path, n_configs, "compare")

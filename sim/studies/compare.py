@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from filters.base import LTIDenoiser
-from filters.spec import parse_denoiser_spec, spec_overrides
+from filters.spec import parse_denoiser_spec
 from models.base.errors import ScenarioError
 from sim.core.limits import check_run
 from sim.core.resolve import Resolved, resolve, resolve_pinned
@@ -34,7 +34,7 @@ from sim.core.scenario import Scenario, load_scenario
 from sim.core.scenario_checks import check_record_index
 from sim.core.trace import AXES
 from sim.output.recording_stream import forget_on_collect, temp_recording
-from sim.studies.compare_configs import COMMON_KEYS, MAX_CONFIGS, check_count, load_configs
+from sim.studies.compare_configs import COMMON_KEYS, MAX_CONFIGS, check_count, denoiser_configs, load_configs
 from sim.studies.stats import mean_ci
 
 __all__ = [
@@ -68,15 +68,6 @@ DESIGN_KEYS = ("controller", "gyro", "motor", "gimbal", "control_hz", "blocks")
 def designs_gains(overrides: list[str]) -> bool:
     """Whether ``overrides`` (``KEY=VALUE``) touch a key the gain design depends on."""
     return any(o.split("=", 1)[0].strip().split(".")[0] in DESIGN_KEYS for o in overrides)
-
-
-def denoiser_configs(denoisers: list[str]) -> dict[str, list[str]]:
-    """The configurations of the ``--denoisers`` shorthand: one per spec, named by it."""
-    out = {}
-    for spec in denoisers:
-        name, params = parse_denoiser_spec(spec)
-        out[spec] = [f"denoiser.name={name}", "denoiser.params={}"] + spec_overrides(params)
-    return out
 
 
 @dataclass
@@ -204,8 +195,10 @@ def run_configs(
     """
     sets = list(sets or [])
     if executor == "ray":
-        from sim.studies.executors import require_ray
+        from sim.studies.executors import check_address, require_ray
 
+        if address is not None:
+            check_address(address, path)  # (before Ray's import: seconds)
         require_ray(path, local=address is None)
     scn0 = load_scenario(path, sets)
     check_record_index(scn0, n_seeds, path)

@@ -16,7 +16,7 @@ from models.base.names import forbidden_char
 from models.base.yamlio import is_file, read_yaml
 from sim.core.overrides import parse_set
 
-__all__ = ["MAX_CONFIGS", "COMMON_KEYS", "check_count", "load_configs"]
+__all__ = ["MAX_CONFIGS", "COMMON_KEYS", "check_count", "load_configs", "denoiser_configs", "check_configs_light"]
 
 #: Most configurations (or denoisers) of one comparison: each is resolved (its gains
 #: designed when it needs them) and its whole batch held until the summary.
@@ -85,3 +85,36 @@ def load_configs(file: Path) -> dict[str, list[str]]:
                 raise ScenarioError(file, f"{name}: {'.'.join(keys)}", f"cannot vary per configuration: {why}")
         out[name] = list(sets)
     return out
+
+
+def denoiser_configs(denoisers: list[str]) -> dict[str, list[str]]:
+    """The configurations of the ``--denoisers`` shorthand: one per spec, named by it."""
+    from filters.spec import parse_denoiser_spec, spec_overrides
+
+    out = {}
+    for spec in denoisers:
+        name, params = parse_denoiser_spec(spec)
+        out[spec] = [f"denoiser.name={name}", "denoiser.params={}"] + spec_overrides(params)
+    return out
+
+
+def check_configs_light(
+    path: Path, sets: list[str], configs: dict[str, list[str]], configs_file: Path | None = None
+) -> None:
+    """Refuse a configuration whose scenario (``path`` with ``sets`` and its overrides) the
+    schema or :func:`sim.core.resolve.check_light` refuses (its denoiser's parameters, its
+    files, ...), before the simulation's libraries are imported: a refusal in well under a
+    second.  The error names the configuration: in ``configs_file``, or with ``--denoisers``
+    (``configs_file`` None) the spec, for a denoiser key."""
+    from sim.core.resolve import check_light
+    from sim.core.scenario import load_scenario
+
+    for name, over in configs.items():
+        try:
+            check_light(load_scenario(path, [*sets, *over]), path)
+        except ScenarioError as exc:
+            if configs_file is not None:
+                raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
+            if exc.key.startswith("denoiser"):
+                raise ScenarioError(exc.file, f"--denoisers {name}: {exc.key}", exc.message) from None
+            raise

@@ -89,8 +89,10 @@ class LocalPool:
         self.ex.shutdown(wait=True, cancel_futures=True)
 
 
-#: Seconds a ``--address`` may take to accept a TCP connection, and then to let Ray connect.
-CONNECT_TIMEOUT_S = 5.0
+#: Seconds a ``--address`` may take to accept a TCP connection and answer the gRPC preface
+#: (in all: a refusal stays within the 5 s of docs/errors.md; a cluster answers in ms), and
+#: then to let Ray connect.
+CONNECT_TIMEOUT_S = 3.0
 RAY_INIT_TIMEOUT_S = 60.0
 #: The HTTP/2 client connection preface and an empty SETTINGS frame.
 _H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
@@ -124,10 +126,12 @@ def check_address(address: str, file: Path | None) -> None:
     """Refuse, within :data:`CONNECT_TIMEOUT_S`, an address where nothing accepts a connection
     (``ray.init`` would otherwise retry for minutes)."""
     import socket
+    import time
 
     hp = _host_port(address)
     if hp is None:
         return
+    deadline = time.monotonic() + CONNECT_TIMEOUT_S
     try:
         with socket.create_connection(hp, timeout=CONNECT_TIMEOUT_S) as sock:
             # Ray's GCS and client servers are gRPC: HTTP/2, whose server answers the client
@@ -135,6 +139,7 @@ def check_address(address: str, file: Path | None) -> None:
             sock.sendall(_H2_PREFACE)
             head = b""
             while len(head) < 9:
+                sock.settimeout(max(0.01, deadline - time.monotonic()))  # the whole probe within the timeout
                 more = sock.recv(9 - len(head))
                 if not more:
                     break

@@ -267,10 +267,10 @@ def run_sweep(
     (``done``).
     """
     path = Path(path)
-    if executor == "ray":  # before anything slow: Ray missing, an address that does not answer
-        require_ray(path, local=address is None)
+    if executor == "ray":  # before anything slow: an address that does not answer, Ray missing
         if address is not None:
-            check_address(address, path)
+            check_address(address, path)  # (before Ray's import: seconds)
+        require_ray(path, local=address is None)
     code = code_fingerprint()
     tick = (lambda stage: lambda k, n: progress(stage, k, n)) if progress else (lambda stage: None)
     cfg, scenario, pts = plan(path, code, tick("checked"))

@@ -153,9 +153,10 @@ def _named_files(scn: Scenario, file: Path) -> dict[str, Path]:
 def complete_params(registry: Any, name: str, params: dict) -> tuple[dict, str | None]:
     """``params`` completed with the defaults of ``registry[name].Params``, and the plug-in's
     origin (None for a built-in); as given when the name or the parameters are not valid
-    (the validation of the point reports that)."""
+    (the validation of the point reports that).  A built-in's ``Params`` is taken from its
+    light module (:meth:`filters.plugins.Registry.params_class`), without its class."""
     try:
-        cls = registry[name]
+        params_cls = registry.params_class(name)
         origin = registry.origin(name)
     except Exception:  # noqa: BLE001 - unknown or broken: validation reports it
         return dict(params), None
@@ -164,7 +165,7 @@ def complete_params(registry: Any, name: str, params: dict) -> tuple[dict, str |
     if flags:  # derived from the gyro / plant (both in the identity): keep what was given
         return {**given, **flags}, None if origin == "built-in" else origin
     try:
-        full = cls.Params(**given).model_dump(mode="json")
+        full = params_cls(**given).model_dump(mode="json")
     except Exception:  # noqa: BLE001 - invalid parameters: validation reports them
         full = given
     return full, None if origin == "built-in" else origin

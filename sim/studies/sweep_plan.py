@@ -231,19 +231,22 @@ def _duplicate(path: Path, keys: list[str], a: Point, b: Point) -> ScenarioError
 def _check_point(scn: Any, file: Path, memo: dict) -> None:
     """What refuses a point without a linear model: the design's cheap checks
     (:func:`sim.core.resolve.check_spec`) and its denoiser built (unknown name, bad
-    parameters; one that takes its model from the gyro or the plant is built when resolved)."""
-    from filters.registry import DenoiserSpecError, make_denoiser
+    parameters; one that takes its model from the gyro or the plant is built when resolved).
+    Its parameters are checked against their schema first, without the denoiser's class
+    (:func:`filters.registry.check_denoiser_params`): a refused one imports no scipy."""
+    from filters.registry import DenoiserSpecError, check_denoiser_params, make_denoiser
     from models.gyro import resolve_gyro
     from sim.core.resolve import check_spec
 
     check_spec(scn, memoized(memo, "gyro-merged", scn.gyro, lambda: resolve_gyro(scn.gyro, file)), file)
     den = scn.denoiser
-    if any(den.params.get(k) for k in ("from_gyro", "from_plant")):
-        return
+    derived = any(den.params.get(k) for k in ("from_gyro", "from_plant"))
 
     def build() -> str:
         try:
-            make_denoiser(den, scn.control_hz)
+            check_denoiser_params(den, scn.control_hz)
+            if not derived:
+                make_denoiser(den, scn.control_hz)
         except DenoiserSpecError as exc:
             return f"{exc.key}\0{exc}"
         return ""

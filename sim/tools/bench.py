@@ -84,7 +84,7 @@ def prepare_bench(
     from filters.spec import parse_denoiser_spec, spec_overrides
     from models.base.errors import ScenarioError
     from sim.core.limits import check_run
-    from sim.core.resolve import resolve
+    from sim.core.resolve import check_light, resolve
     from sim.core.scenario import load_scenario
 
     rec = "output.recording=false"
@@ -107,10 +107,18 @@ def prepare_bench(
     def base(dur: str) -> list[str]:
         return [dur, rec] if dur else [rec]
 
-    for _, file, spec, dur, dur_opt, den_opt, n in jobs:  # the schema, the filter, the memory: milliseconds
+    def load(file: Path, spec: str, dur: str):
         name, params = parse_denoiser_spec(spec)
+        return load_scenario(file, base(dur) + [f"denoiser.name={name}", *spec_overrides(params)])
+
+    for _, file, spec, dur, dur_opt, den_opt, n in jobs:  # the checks that import nothing heavy first
         try:
-            scn = load_scenario(file, base(dur) + [f"denoiser.name={name}", *spec_overrides(params)])
+            check_light(load(file, spec, dur), file, design=False)
+        except ScenarioError as exc:
+            raise named(exc, file, spec, dur, dur_opt, den_opt, n) from None
+    for _, file, spec, dur, dur_opt, den_opt, n in jobs:  # the schema, the filter, the memory: milliseconds
+        try:
+            scn = load(file, spec, dur)
             if not any(scn.denoiser.params.get(k) for k in ("from_gyro", "from_plant")):
                 try:
                     make_denoiser(scn.denoiser, scn.control_hz)

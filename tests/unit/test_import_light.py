@@ -41,6 +41,8 @@ import sim.cli, sim.api, sim.core.scenario, sim.core.resolve  # the dispatch and
 import sim.output.run_report, sim.output.compare_report, sim.output.analyze_report  # the commands' modules
 import sim.tools.fitgyro, sim.tools.bench, sim.studies.sweep
 import filters.registry, controllers.blocks.registry  # the registries know their built-ins' names only
+import filters.params, controllers.blocks.params  # the built-ins' parameters, apart from their classes
+import sim.core.loaded_files, sim.studies.compare_configs, sim.studies.executors  # the files, configs, address
 out = {"import": heavy(), "cases": []}
 for argv in json.load(sys.stdin):
     r, w = os.pipe()
@@ -80,6 +82,9 @@ def _files(tmp: Path) -> dict[str, Path]:
         "csv": tmp / "g.csv",
         "rrd": tmp / "bad.rrd",
         "afile": tmp / "afile",
+        "latin1": tmp / "latin1.xml",
+        "configs": tmp / "configs.yaml",
+        "sweep_den": tmp / "sweep_den.yaml",
     }
     f["yaml"].write_text(text + "gyro: [\n")
     f["schema"].write_text(text.replace("duration_s: 2.5", 'duration_s: "2.5"'))
@@ -89,6 +94,9 @@ def _files(tmp: Path) -> dict[str, Path]:
     f["csv"].write_text("t_s,gyro_x_dps\n0,0.1\n0.01,0.2\n")
     f["rrd"].write_text("not a recording\n")
     f["afile"].write_text("x\n")
+    f["latin1"].write_bytes("<mujoco model='caf\u00e9'/>\n".encode("latin-1"))
+    f["configs"].write_text("a: []\nb: [denoiser.name=lowpass, denoiser.params.cutoff_hz=3000]\n")
+    f["sweep_den"].write_text(f"scenario: {MINIMAL}\nname: s\ngrid: {{seed: [1, 2]}}\ndenoisers: [lowpass:bogus=1]\n")
     return f
 
 
@@ -127,6 +135,27 @@ def _cases(f: dict[str, Path]) -> list[list[str]]:
         ["analyze", m, "--out", str(f["afile"])],
         ["compare", m, "--denoisers", ",,,"],
         ["denoise", "--denoisers", ",,,"],
+        # the denoiser's and the blocks' parameters (their Params apart from their classes),
+        # the files the scenario loads: refused before the libraries of the work
+        ["validate", m, "--set", "denoiser={name: lowpass, params: {cutoff_hz: 300, bogus: 1}}"],
+        ["run", m, "--set", "denoiser={name: notch, params: {frequency_hz: 100}}"],
+        ["analyze", m, "--set", "denoiser={name: lowpass, params: {order: 2.5}}"],
+        ["validate", m, "--set", "denoiser.name=wavelet"],  # offline: not in the loop
+        ["validate", m, "--set", "blocks={prefilter: {}}"],
+        ["run", m, "--set", "blocks={prefilter: {cutoff_hz: 900}}"],
+        ["validate", m, "--set", "gimbal.model_file=nonexist.xml"],
+        ["validate", m, "--set", f"gimbal.model_file={f['latin1']}"],
+        ["run", m, "--set", "disturbance.base_rate.profile_csv={file: nope.csv, columns: {roll: roll_dps}}"],
+        ["compare", m, "--denoisers", "none,lowpass:cutoff_hz=[1,2]"],
+        ["compare", m, "--denoisers", "none,wavelet-causal:thresholds_dps=[0.1,0.05,0.2]:levels=2"],
+        ["compare", m, "--denoisers", "none,wavelet"],
+        ["compare", m, "--configs", str(f["configs"])],
+        ["sweep", str(f["sweep_den"])],
+        ["denoise", "--denoisers", "lowpass:bogus=1"],
+        ["bench", "--scenario", m, "--batch-scenario", m, "--batch-denoisers", "none,lowpass:cutoff_hz=900"],
+        # a Ray address where nothing answers: probed before Ray is imported
+        ["compare", m, "--executor", "ray", "--address", "127.0.0.1:1"],
+        ["sweep", str(f["sweep_yaml"]), "--executor", "ray", "--address", "127.0.0.1:1"],
         # the other inputs: a sweep file, a gyro record, a recording
         ["sweep", str(f["sweep_yaml"])],
         ["sweep", str(f["sweep_schema"])],
@@ -174,6 +203,15 @@ def test_a_refusal_of_the_input_imports_no_heavy_library(probe: dict) -> None:
     assert not bad, "\n".join(bad)
     assert len(probe["cases"]) > 40  # every command is probed
     assert not any(p.name == "out" for p in probe["tmp"].iterdir())  # and none made an output folder
+
+
+def test_a_dead_ray_address_is_refused_as_such_before_ray(probe: dict) -> None:
+    """The address is probed (a TCP connect) before Ray is imported: the refusal is the
+    address's, not some later check's."""
+    cases = [c for c in probe["cases"] if "--address" in c["argv"]]
+    assert len(cases) == 2
+    for c in cases:
+        assert "--address: no Ray cluster answers at 127.0.0.1:1" in c["stderr"], c
 
 
 def test_the_probe_sees_a_heavy_import() -> None:

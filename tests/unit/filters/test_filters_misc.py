@@ -193,6 +193,7 @@ def test_the_offline_wavelet_is_refused_in_the_loop() -> None:
 
 # ------------------------------------------------------------------------ in the loop
 
+
 def _ar2(a: tuple[float, float], sw: float, n: int, seed: int) -> np.ndarray:
     w = np.random.default_rng(seed).normal(0.0, sw, n + 500)
     return scipy.signal.lfilter([1.0], [1.0, -a[0], -a[1]], w)[500:]

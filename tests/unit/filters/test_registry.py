@@ -210,6 +210,19 @@ def test_the_builtin_table_names_each_class_by_its_name() -> None:
         assert cls.name == name, (name, cls)
 
 
+def test_the_light_params_and_offline_set_are_the_classes_own() -> None:
+    """Each built-in's ``Params`` is found without its class's module (the light refusal of a
+    parameter, :func:`filters.registry.check_denoiser_params`) and is the class's own; the
+    offline set is the built-ins whose class says ``offline``; the blocks' the same."""
+    from controllers.blocks.registry import BLOCKS
+    from filters.registry import OFFLINE_BUILTINS
+
+    for reg in (REGISTRY, BLOCKS):
+        for name, cls in reg.builtins.items():
+            assert reg.params_class(name) is cls.Params, name
+    assert {n for n, c in REGISTRY.builtins.items() if getattr(c, "offline", False)} == OFFLINE_BUILTINS
+
+
 @pytest.mark.parametrize(
     "ep, match",
     [
