@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, number
 from models.base.schema import MAX_MAGNITUDE
 from models.base.textfile import read_text
 from models.base.yamlio import is_file
@@ -89,7 +89,7 @@ def _read_profile(
             path,
             f"{key}.file",
             f"time column {prof.time_column!r} is not strictly increasing: line {rows.line(i + 1)} "
-            f"has {t[i]:g} s after {t[i - 1]:g} s on line {rows.line(i)}",
+            f"has {number(t[i])} s after {number(t[i - 1])} s on line {rows.line(i)}",
         )
     rates = {axis: values[:, c + 1] for c, axis in enumerate(prof.columns)}
     return path, t - t[0], rates

@@ -381,9 +381,11 @@ def denoise(
 
     def check_out() -> None:  # before the denoisers' and the study's imports (seconds)
         from sim.core.outdir import check_out_dir
+        from sim.tools.gyro_record import check_records_memory
 
         try:
             check_out_dir(out, files or [], command="denoise")
+            check_records_memory([Path(f) for f in files or []])  # each a regular file, all within memory
         except ScenarioError as exc:
             _fail(exc.one_line())
 

@@ -79,7 +79,7 @@ def _denoiser_specs(
 
 def _spec_problem(spec: str) -> str | None:
     """What the denoiser of ``spec`` (well-formed) refuses whatever the command: an unknown
-    name, a broken plug-in, a parameter its ``Params`` does not have or of the wrong type;
+    name, a parameter its ``Params`` does not have or of the wrong type;
     found from the light ``Params`` (:meth:`filters.plugins.Registry.params_class`), before
     the denoisers' libraries are imported.  A missing parameter is left to the command (the
     scenario, the gyro, the plant or the record may complete it)."""
@@ -95,8 +95,8 @@ def _spec_problem(spec: str) -> str | None:
         return REGISTRY.unknown_message(name)
     try:
         params_cls = REGISTRY.params_class(name)
-    except PluginError as exc:
-        return str(exc)
+    except PluginError:  # a broken plug-in: the command names it, against its input file
+        return None
     given = {k: v for k, v in params.items() if k not in ("from_gyro", "from_plant")}
     try:
         params_cls(**given)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ScenarioError", "DivergenceError", "check_finite", "excerpt", "EXCERPT_CHARS"]
+__all__ = ["ScenarioError", "DivergenceError", "check_finite", "excerpt", "number", "EXCERPT_CHARS"]
 
 #: At most this many characters of an input value are quoted in a message.
 EXCERPT_CHARS = 80
@@ -16,7 +16,19 @@ EXCERPT_CHARS = 80
 MESSAGE_CHARS = 600
 KEY_CHARS = 160
 
-_REPR = reprlib.Repr()
+
+
+class _PlainRepr(reprlib.Repr):
+    """:mod:`reprlib` quoting numpy scalars as the plain numbers they are (numpy 2's repr is
+    ``np.float64(0.5)``, not what a message should show)."""
+
+    def repr1(self, x: Any, level: int) -> str:
+        if isinstance(x, np.generic):
+            return repr(x.item())
+        return super().repr1(x, level)
+
+
+_REPR = _PlainRepr()
 _REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 6, 6, 4
 _REPR.maxstring, _REPR.maxother, _REPR.maxlong = EXCERPT_CHARS, EXCERPT_CHARS, EXCERPT_CHARS
 
@@ -44,6 +56,17 @@ def excerpt(value: Any, limit: int = EXCERPT_CHARS) -> str:
         return _cut(_REPR.repr(value), limit)
     except Exception:  # noqa: BLE001 - a broken __repr__ must not hide the real error
         return f"<{type(value).__name__}>"
+
+
+def number(x: Any) -> str:
+    """A number for a message, as plain text: the shortest that reads back as the same value
+    (``repr`` of the Python float or int: ``0.497``, ``1e-300``, ``inf``), never numpy's
+    ``np.float64(0.497)``; anything else as :func:`excerpt`."""
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return excerpt(x)
+    return repr(x)
 
 
 class ScenarioError(Exception):

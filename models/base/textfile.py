@@ -19,15 +19,17 @@ the YAML parser) goes through :func:`read_text`: the base-rate profile CSV
 from __future__ import annotations
 
 import codecs
+import errno
 import gzip
 import io
 import os
+import stat
 import zlib
 from pathlib import Path
 
 from models.base.errors import ScenarioError
 
-__all__ = ["read_text", "check_regular", "text_size_estimate", "size_text"]
+__all__ = ["read_text", "check_regular", "not_regular", "text_size_estimate", "size_text"]
 
 _BOMS = (
     (codecs.BOM_UTF32_LE, "UTF-32"),
@@ -90,6 +92,42 @@ def _cap_text(max_bytes: int, what: str, why: str) -> str:
     return f"at most {size_text(max_bytes)} of {what} text is read" + (f" ({why})" if why else "")
 
 
+#: What a file of each ``stat`` type is, for messages (a regular file is not here).
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO (a named pipe)"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def not_regular(path: str | Path, what: str) -> str | None:
+    """None if ``path`` is a regular file (a link to one included); else what it is, as a
+    message: ``no such WHAT file`` only when nothing is there, else ``is a folder`` (a
+    character device such as ``/dev/stdin`` of a terminal or ``/dev/zero``, a FIFO such as
+    ``/dev/stdin`` of a pipe, a socket, a link to nothing, a loop of links), ``not a WHAT
+    file``; from ``stat`` alone (a pipe or a device is never opened)."""
+    try:
+        st = os.stat(path)
+    except ValueError:  # a NUL byte in the name
+        return f"no such {what} file (the name holds a NUL byte)"
+    except OSError as exc:
+        if exc.errno == errno.ENOENT:
+            try:
+                os.lstat(path)
+            except OSError:
+                return f"no such {what} file"
+            return f"is a symbolic link to nothing, not a {what} file"
+        if exc.errno == errno.ELOOP:
+            return f"is a loop of symbolic links, not a {what} file"
+        return f"cannot be looked at ({exc.strerror or exc}), so it cannot be read as a {what} file"
+    if stat.S_ISREG(st.st_mode):
+        return None
+    kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+    return f"is {kind}, not a {what} file"
+
+
 def check_regular(path: str | Path, key: str, max_bytes: int, what: str, why: str = "") -> int:
     """The size of ``path``, from ``stat`` without opening it (a pipe would block, a device
     could answer forever); what :func:`read_text` refuses before reading is refused here.
@@ -101,15 +139,9 @@ def check_regular(path: str | Path, key: str, max_bytes: int, what: str, why: st
         pipe, a socket), unreadable, or larger than ``max_bytes``.
     """
     path = Path(path)
+    if (why_not := not_regular(path, what)) is not None:
+        raise ScenarioError(path, key, why_not)
     try:
-        if not path.is_file():
-            if path.is_dir():
-                why_not = f"is a folder, not a {what} file"
-            elif path.exists():
-                why_not = f"is not a regular file (a device, a pipe or a socket), not a {what} file"
-            else:
-                why_not = "no such file"
-            raise ScenarioError(path, key, why_not)
         size = path.stat().st_size
     except (OSError, ValueError) as exc:
         why_not = getattr(exc, "strerror", None) or exc

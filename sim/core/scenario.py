@@ -27,6 +27,7 @@ from filters.config import DenoiserConfig
 from models.base.errors import ScenarioError
 from models.base.names import forbidden_char
 from models.base.schema import KeyedValueError, NonNeg, Pos, StrictModel, base_message, input_text
+from models.base.textfile import not_regular
 from models.base.ticks import run_ticks
 from models.base.yamlio import is_file, read_yaml, read_yaml_cached
 from models.disturbance import DisturbanceConfig
@@ -398,8 +399,8 @@ def _tags(model: Any) -> tuple:
 def load_scenario(path: str | Path, sets: list[str] | None = None) -> Scenario:
     """Load, override and validate a scenario file; raise :class:`ScenarioError`."""
     path = Path(path)
-    if not is_file(path):
-        raise ScenarioError(path, "", "no such scenario file")
+    if (why := not_regular(path, "scenario")) is not None:
+        raise ScenarioError(path, "", why)
     data = read_yaml(path)
     if data is None:
         data = {}

@@ -33,7 +33,13 @@ key, the value, the limit and why (the CLI prints it as one line, exit code 2):
   ``metrics.divergence_rate_dps`` too;
 * **the gyro**: a quantum below the full scale, a bias inside it, a scale factor gain in
   ``(0, 2)``, a misalignment below 90 degrees, a start-up calibration of at least one
-  gyro sample.
+  gyro sample;
+* **durations against the run**: a white-noise hold (``gyro.white_hold_s``) shorter than
+  the run (one held value for all of it is a constant bias, not noise), and a gyro latency
+  shorter than the run (else the controller sees no sample taken during it: the loop is
+  open).  A start-up calibration may be longer than the run (it is a still period before
+  ``t = 0``): it is bounded by :data:`sim.core.limits.MAX_TICKS` and by the memory its
+  history takes (``sim.core.limits``); a step or sine must start within the run (above).
 
 :func:`check_record_index` is the one check that needs the batch (``run``/``compare``
 ``--seeds``): the recorded run must be one of it.
@@ -110,6 +116,27 @@ def check_scenario(scn: Scenario, gyro: GyroConfig) -> None:
     _check_command(scn, gyro)
     _check_base_rate(scn)
     _check_gyro(scn, gyro)
+    _check_durations(scn, gyro)
+
+
+def _check_durations(scn: Scenario, gyro: GyroConfig) -> None:
+    """The gyro's durations that cannot exceed the run and mean anything (module docstring)."""
+    dur = scn.duration_s
+    hold = gyro.white_hold_s
+    if hold is not None and hold >= dur:
+        _refuse(
+            "gyro.white_hold_s",
+            f"{_s(hold)} s{_preset(scn, 'white_hold_s')} is not shorter than the run (duration_s {_s(dur)} s): "
+            "one held value would cover the whole run, a constant bias rather than white noise (for a bias, "
+            "use gyro.bias_dps); a hold must be shorter than duration_s",
+        )
+    lat = gyro.latency_s
+    if lat >= dur:
+        _refuse(
+            "gyro.latency_s",
+            f"{_s(lat)} s{_preset(scn, 'latency_s')} is not shorter than the run (duration_s {_s(dur)} s): the "
+            "controller would see no gyro sample taken during the run, so the loop would never close",
+        )
 
 
 def _check_ticks(scn: Scenario, gyro: GyroConfig) -> None:

@@ -15,7 +15,11 @@ and the one-line error contract see an empty stderr.  After that:
   s left`` (``losim compare: lowpass 50% (4 of 8 seeds), ...``).
 
 stdout is never touched (the tables and the ``wrote ...`` lines that scripts read).  The
-time left is the task's pace so far: ``elapsed * (n - k) / k`` since the task's first update.
+time left is the task's pace since its first update, ``(t - t0) * (n - k) / (k - k0)``
+(``k0`` done at ``t0``: 0 at the command's start for its own task; what a task had done
+before it was first seen is not counted as done in no time), and none is given (``time left
+not yet known``) until that pace is meaningful: :attr:`Progress.pace_s` of wall time and a
+step done since ``t0``.
 :class:`RunProgress` is the progress of one simulation, counted in simulated seconds.
 """
 
@@ -77,7 +81,7 @@ class Progress:
         self.every_s = every_s
         self._t0 = time.monotonic()
         self._last_line = self._t0
-        self._starts: dict[str, float] = {}
+        self._starts: dict[str, tuple[float, int]] = {}  # task -> (wall time, steps done) when first seen
         self._bar = None
         self._tasks: dict[str, int] = {}
         try:
@@ -98,12 +102,18 @@ class Progress:
     def _done(self, task: str, k: int, n: int) -> str:
         return self.done_by_task.get(task, self.done)(k, n)
 
-    def left_s(self, k: int, n: int, now: float | None = None, task: str | None = None) -> float:
-        """The wall time left of ``task`` at its pace so far, s."""
+    #: Wall time a task's pace is measured over before its time left is estimated, s.
+    pace_s = 2.0
+
+    def left_s(self, k: int, n: int, now: float | None = None, task: str | None = None) -> float | None:
+        """The wall time left of ``task`` at its pace since it was first seen, s; None while
+        that pace is not meaningful (less than :attr:`pace_s` of it, or no step done in it)."""
         now = time.monotonic() if now is None else now
-        if k <= 0:
-            return float("inf")
-        return (now - self._starts.get(task if task is not None else self.label, self._t0)) * (n - k) / k
+        task = self.label if task is None else task
+        t0, k0 = self._starts.get(task, (self._t0, 0) if task == self.label else (now, k))
+        if k - k0 <= 0 or now - t0 < self.pace_s:
+            return None
+        return (now - t0) * max(0, n - k) / (k - k0)
 
     def line(self, k: int, n: int, now: float | None = None, task: str | None = None) -> str:
         """The plain progress line of ``task`` (default: the command's own)."""
@@ -111,15 +121,14 @@ class Progress:
         task = self.label if task is None else task
         pct = 100.0 * k / n if n else 100.0
         name = "" if task == self.label else f"{task} "
-        return (
-            f"losim {self.label}: {name}{pct:.0f}% ({self._done(task, k, n)}), "
-            f"{_dur(now - self._t0)} elapsed, about {_dur(self.left_s(k, n, now, task))} left"
-        )
+        left = self.left_s(k, n, now, task)
+        eta = "time left not yet known" if left is None else f"about {_dur(left)} left"
+        return f"losim {self.label}: {name}{pct:.0f}% ({self._done(task, k, n)}), {_dur(now - self._t0)} elapsed, {eta}"
 
     def update(self, task: str, k: int, n: int) -> None:
         """``k`` of the ``n`` steps of ``task`` are done."""
         now = time.monotonic()
-        self._starts.setdefault(task, self._t0 if task == self.label else now)
+        self._starts.setdefault(task, (self._t0, 0) if task == self.label else (now, k))
         if now - self._t0 < self.quiet_s or (k >= n and task not in self._tasks):
             return
         if self._tty:

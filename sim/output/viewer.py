@@ -218,14 +218,11 @@ def check_recording(path: Path, read: bool = True) -> int:
     import warnings
 
     from models.base.errors import ScenarioError
+    from models.base.textfile import not_regular
 
     path = Path(path)
-    if not path.exists():
-        raise ScenarioError(path, "", "no such recording")
-    if path.is_dir():
-        raise ScenarioError(path, "", "is a folder, not a recording (.rrd)")
-    if not path.is_file():
-        raise ScenarioError(path, "", "is not a file (a recording is a .rrd file)")
+    if (why := not_regular(path, "recording (.rrd)")) is not None:
+        raise ScenarioError(path, "", "no such recording" if why.startswith("no such") else why)
     try:
         with open(path, "rb") as fh:
             head = fh.read(4)

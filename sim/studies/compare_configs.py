@@ -13,7 +13,8 @@ from pathlib import Path
 
 from models.base.errors import ScenarioError, excerpt
 from models.base.names import forbidden_char
-from models.base.yamlio import is_file, read_yaml
+from models.base.textfile import not_regular
+from models.base.yamlio import read_yaml
 from sim.core.overrides import parse_set
 
 __all__ = ["MAX_CONFIGS", "COMMON_KEYS", "check_count", "load_configs", "denoiser_configs", "check_configs_light"]
@@ -59,8 +60,8 @@ def load_configs(file: Path) -> dict[str, list[str]]:
     overrides (``--set`` values; none: an empty list or nothing).  The first is the
     reference.  Raises :class:`ScenarioError` naming ``file`` and the configuration."""
     file = Path(file)
-    if not is_file(file):
-        raise ScenarioError(file, "", "no such configs file")
+    if (why := not_regular(file, "configs")) is not None:
+        raise ScenarioError(file, "", why)
     data = read_yaml(file)
     if not isinstance(data, dict) or not data:
         raise ScenarioError(file, "", "a configs file maps each configuration name to a list of KEY=VALUE overrides")

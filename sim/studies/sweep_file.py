@@ -19,7 +19,8 @@ from pydantic import Field, ValidationError, field_validator
 from filters.spec import SpecError, parse_denoiser_spec
 from models.base.errors import ScenarioError, excerpt
 from models.base.schema import StrictModel, error_key, error_message, input_text
-from models.base.yamlio import dump_value, is_file, read_yaml
+from models.base.textfile import not_regular
+from models.base.yamlio import dump_value, read_yaml
 from sim.core.limits import MAX_SEEDS
 from sim.studies.sweep_identity import canonical_json
 
@@ -76,8 +77,8 @@ def load_sweep(path: Path) -> SweepConfig:
     from sim.core.overrides import parse_set
 
     path = Path(path)
-    if not is_file(path):
-        raise ScenarioError(path, "", "no such sweep file")
+    if (why := not_regular(path, "sweep")) is not None:
+        raise ScenarioError(path, "", why)
     data = read_yaml(path)
     try:
         cfg = SweepConfig.model_validate(data)

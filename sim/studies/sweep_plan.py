@@ -34,6 +34,7 @@ from typing import Any
 from filters.spec import parse_denoiser_spec, spec_overrides
 from models.base.errors import ScenarioError
 from models.base.schema import StrictModel
+from models.base.textfile import not_regular
 from models.base.yamlio import dump_value, read_yaml
 from sim.studies.sweep_file import SweepConfig, load_sweep
 from sim.studies.sweep_identity import code_fingerprint, identity_id, memoized, point_identity
@@ -271,8 +272,8 @@ def plan(
     path = Path(path)
     cfg = load_sweep(path)
     scenario = Path(os.path.realpath(path.parent / cfg.scenario))  # (never raises on a loop of links)
-    if not scenario.is_file():
-        raise ScenarioError(path, "scenario", f"no such scenario file: {scenario}")
+    if (why := not_regular(scenario, "scenario")) is not None:
+        raise ScenarioError(path, "scenario", f"{scenario} {why}" if why.startswith("is ") else f"{why}: {scenario}")
     code = code_fingerprint() if code is None else code
     factory = PointFactory(scenario)
     keys = list(cfg.grid)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, number
 from models.base.schema import MAX_MAGNITUDE, MIN_MAGNITUDE
 from models.base.textfile import check_regular, read_text, size_text, text_size_estimate
 from sim.tools.gyro_record_checks import check_column_name, check_rate_values
@@ -197,7 +197,9 @@ def _timing(file: Path, t: np.ndarray, name: str, first: int, sample_hz: float) 
     dt = np.diff(t)
     if np.any(dt <= 0):
         r = int(np.flatnonzero(dt <= 0)[0]) + 1
-        raise ScenarioError(file, name, f"line {first + r + 1}: time does not increase ({t[r - 1]!r} -> {t[r]!r})")
+        raise ScenarioError(
+            file, name, f"line {first + r + 1}: time does not increase ({number(t[r - 1])} -> {number(t[r])})"
+        )
     k = np.arange(t.size, dtype=float)
     slope, t0 = np.polyfit(k, t, 1)
     resid = t - (t0 + slope * k)

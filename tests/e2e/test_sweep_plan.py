@@ -206,6 +206,6 @@ def test_a_loaded_file_that_is_not_a_regular_file_is_refused_before_it_is_hashed
     )
     assert r.returncode == 2, r.stderr
     line = r.stderr.strip()
-    want = "no such file" if kind == "missing" else ("is a folder" if kind == "folder" else "is not a regular file")
+    want = {"missing": "no such", "folder": "is a folder", "fifo": "is a FIFO", "device": "is a character device"}[kind]
     assert len(line.splitlines()) == 1 and "gimbal.model_file: " in line and want in line, line
     assert not out.exists()

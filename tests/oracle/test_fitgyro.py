@@ -175,7 +175,7 @@ def _lines(path: Path) -> list[str]:
 @pytest.mark.parametrize(
     ("edit", "column", "rate", "units", "key", "match"),
     [
-        ("missing", "gx_dps", FS, "dps", "", "no such file"),
+        ("missing", "gx_dps", FS, "dps", "", "no such CSV file"),
         ("noheader", "gx_dps", FS, "dps", "", "line 1 should name the columns, got numbers"),
         (None, "gz_dps", FS, "dps", "--column", r"no column 'gz_dps'; columns: t_s, gx_dps"),
         ("text", "gx_dps", FS, "dps", "--column", r"line 10 \(data row 8\): 'abc' in column 'gx_dps' is not a number"),

@@ -17,11 +17,25 @@ def test_named_tasks_are_reported_off_a_terminal_with_their_own_pace() -> None:
     assert len(lines) == 2
     assert lines[0].startswith("losim compare: none × 8 seeds 25% (2 of 8), ")
     assert lines[1].startswith("losim compare: lowpass × 8 seeds 50% (4 of 8), ")
-    assert all(line.endswith(" left") for line in lines)
-    # the time left is the task's own pace, from its first update
-    t = p._starts["lowpass × 8 seeds"]
-    assert p.left_s(4, 8, t + 10.0, "lowpass × 8 seeds") == 10.0
-    assert p.left_s(0, 8, t + 10.0, "lowpass × 8 seeds") == float("inf")
+    # no estimate on a task's first sight: what it had done then took no time that was seen
+    assert all(line.endswith(", time left not yet known") for line in lines)
+    # the time left is the task's own pace, from its first update (4 of 8 done then)
+    t, k0 = p._starts["lowpass × 8 seeds"]
+    assert k0 == 4
+    assert p.left_s(6, 8, t + 10.0, "lowpass × 8 seeds") == 10.0
+    assert p.left_s(4, 8, t + 10.0, "lowpass × 8 seeds") is None  # no step since
+    assert p.left_s(6, 8, t + 1.0, "lowpass × 8 seeds") is None  # too short a time to tell
+
+
+def test_no_about_0_s_left_before_the_pace_is_known() -> None:
+    """The command's own task counts from its start with nothing done; the first lines,
+    before :attr:`Progress.pace_s` of it, give no estimate rather than "about 0 s left"."""
+    buf = io.StringIO()
+    p = Progress("run", stream=buf, quiet_s=0.0, every_s=0.0)
+    p(1, 100)
+    assert buf.getvalue().rstrip().endswith("time left not yet known"), buf.getvalue()
+    assert "about 0 s" not in buf.getvalue()
+    assert p.left_s(50, 100, p._t0 + 10.0) == 10.0
 
 
 def test_counted_units_and_the_single_task_form() -> None:

@@ -56,8 +56,39 @@ def test_the_cap_is_checked_before_reading_and_after_gunzip(tmp_path) -> None:
 
 
 def test_a_missing_path_and_a_folder(tmp_path) -> None:
-    _refused(tmp_path / "nope.csv", "no such file")
+    _refused(tmp_path / "nope.csv", "no such profile CSV file")
     _refused(tmp_path, "is a folder, not a profile CSV file")
+
+
+def test_what_exists_but_is_not_a_regular_file_is_named_as_what_it_is(tmp_path) -> None:
+    """A device, a FIFO, a socket, a link to nothing, a loop of links: each said as what it
+    is (never "no such file" for what is there), from ``stat`` alone (a FIFO with no writer
+    would block an open)."""
+    import socket
+
+    from models.base.textfile import not_regular
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    sock_path = tmp_path / "sock"
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(sock_path))
+    (tmp_path / "dangling").symlink_to(tmp_path / "gone")
+    (tmp_path / "loop_a").symlink_to(tmp_path / "loop_b")
+    (tmp_path / "loop_b").symlink_to(tmp_path / "loop_a")
+    (tmp_path / "ok.csv").write_text("t\n")
+    (tmp_path / "link.csv").symlink_to(tmp_path / "ok.csv")
+    try:
+        assert not_regular(os.devnull, "configs") == "is a character device, not a configs file"
+        assert not_regular(fifo, "configs") == "is a FIFO (a named pipe), not a configs file"
+        assert not_regular(sock_path, "configs") == "is a socket, not a configs file"
+        assert not_regular(tmp_path / "dangling", "x") == "is a symbolic link to nothing, not a x file"
+        assert not_regular(tmp_path / "loop_a", "x") == "is a loop of symbolic links, not a x file"
+        assert not_regular(tmp_path / "nope", "x") == "no such x file"
+        assert not_regular(tmp_path / "ok.csv", "x") is None and not_regular(tmp_path / "link.csv", "x") is None
+        _refused(fifo, "is a FIFO")
+    finally:
+        sock.close()
 
 
 def test_size_text() -> None:

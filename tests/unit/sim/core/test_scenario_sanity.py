@@ -231,6 +231,20 @@ REFUSED = [
         "gyro.startup_calibration_s",
         r"shorter than one gyro sample \(1/output_hz = 0\.001 s\)",
     ),
+    # durations that cannot exceed the run (2.5 s) and mean anything
+    (
+        "white-hold-beyond-the-run",
+        ["gyro.white_hold_s=1e12"],
+        "gyro.white_hold_s",
+        r"1e\+12 s is not shorter than the run \(duration_s 2\.5 s\): one held value.*gyro\.bias_dps",
+    ),
+    ("white-hold-of-the-whole-run", ["gyro.white_hold_s=2.5"], "gyro.white_hold_s", r"2\.5 s is not shorter"),
+    (
+        "latency-beyond-the-run",
+        ["duration_s=0.03", "metrics.warmup_s=0", "metrics.window_s=0.02", "gyro.latency_s=0.04"],
+        "gyro.latency_s",
+        r"0\.04 s is not shorter than the run \(duration_s 0\.03 s\): the controller would see no gyro sample",
+    ),
     # frequencies: at most the Nyquist frequency of the rate that samples them, and acting
     # within the run (MIN_CYCLES in duration_s, 2.5 s here: 4e-7 Hz is the boundary)
     (
@@ -324,6 +338,8 @@ ACCEPTED = [
     ("structural-mode-below-the-bound", ["gimbal.structural_mode={axis: elevation, frequency_hz: 600}"]),
     ("negative-bias-inside-range", ["gyro.bias_dps=[-299.9, 0]"]),
     ("calibration-of-one-sample", ["gyro.startup_calibration_s=0.0006"]),
+    ("calibration-longer-than-the-run", ["gyro.startup_calibration_s=10"]),  # a still period before t = 0
+    ("white-hold-just-under-the-run", ["gyro.white_hold_s=2.4995"]),
     ("large-scale-factor-error", ["gyro.scale_factor_error_ppm=[-999999, 999999]"]),
     ("base-psd-row-at-nyquist", ["disturbance.base_rate.random=[{axis: roll, psd: [[1, 0.01], [500, 0.01]]}]"]),
     ("slowest-base-sine", ["disturbance.base_rate.sines=[{axis: yaw, amplitude_dps: 1, frequency_hz: 4e-7}]"]),
