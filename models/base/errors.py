@@ -17,7 +17,6 @@ MESSAGE_CHARS = 600
 KEY_CHARS = 160
 
 
-
 class _PlainRepr(reprlib.Repr):
     """:mod:`reprlib` quoting numpy scalars as the plain numbers they are (numpy 2's repr is
     ``np.float64(0.5)``, not what a message should show)."""
