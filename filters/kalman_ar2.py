@@ -48,7 +48,7 @@ import numpy as np
 import scipy.linalg
 
 from filters.base import LTIDenoiser, check_finite
-from filters.params import KalmanAR2Params
+from filters.params import KalmanAR2Params, kalman_ar2_params_from_ar
 from models import noise
 from models.gyro import ARNoise
 
@@ -170,9 +170,7 @@ class KalmanAR2Denoiser:
     @classmethod
     def params_from_gyro(cls, gyro: Any, sample_hz: float) -> KalmanAR2Params:
         """Parameters from a resolved gyro whose noise is an AR(2) description (§3-4)."""
-        if getattr(gyro.noise, "model", None) != "ar":
-            raise ValueError("from_gyro needs the gyro noise described by an AR model (gyro.noise.model: ar)")
-        return kalman_ar2_params_from_ar(gyro.noise, sample_hz)
+        return KalmanAR2Params.params_from_gyro(gyro, sample_hz)
 
     def __new__(cls, *args: Any, **kwargs: Any) -> KalmanAR2Denoiser:
         # (params, sample_hz, n_axes=2); no arguments when pickle rebuilds a subclass
@@ -335,36 +333,6 @@ class KalmanAR2TimeVarying(_KalmanCommon, KalmanAR2Denoiser):
     def describe(self) -> dict[str, Any]:
         """Name, form, model, converged gain, latency and DC gain, for reports."""
         return self._describe()
-
-
-def kalman_ar2_params_from_ar(ar: ARNoise, sample_hz: float, *, steady_state: bool = True) -> KalmanAR2Params:
-    """``kalman-ar2`` parameters from a scenario's AR gyro noise (``gyro.noise``, model ``ar``).
-
-    ``coefficients`` and ``driving_std_dps`` give ``Phi`` and ``Q`` (eq. 15-16),
-    ``white_floor_std_dps`` gives ``R`` (the measurement noise of §3-4).
-
-    Raises
-    ------
-    ValueError
-        If the AR model is not AR(2), has no white floor (``R = 0``), or is defined at a rate
-        other than ``sample_hz`` (the loop rate).
-    """
-    if len(ar.coefficients) != 2:
-        raise ValueError(f"kalman-ar2 needs an AR(2) model, the gyro's is AR({len(ar.coefficients)})")
-    if not math.isclose(ar.sample_hz, sample_hz, rel_tol=1e-12):
-        raise ValueError(
-            f"kalman-ar2: the gyro's AR model is defined at {ar.sample_hz:g} Hz, the loop runs at {sample_hz:g} Hz; "
-            "an AR model only holds at the rate it was identified at"
-        )
-    if ar.white_floor_std_dps <= 0 or ar.driving_std_dps <= 0:
-        raise ValueError("kalman-ar2 needs driving_std_dps > 0 and white_floor_std_dps > 0 (Q and R)")
-    return KalmanAR2Params(
-        coefficients=list(ar.coefficients),
-        process_std_dps=ar.driving_std_dps,
-        measurement_std_dps=ar.white_floor_std_dps,
-        steady_state=steady_state,
-        model_sample_hz=ar.sample_hz,
-    )
 
 
 def kalman_ar2_from_ar(

@@ -15,7 +15,7 @@ A ``Params`` may define ``check_rate(sample_hz)``: the checks that need the loop
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -23,6 +23,9 @@ from pydantic import Field, field_validator, model_validator
 from models import noise as noise_mod
 from models.base.schema import NonNeg, Pos, StrictModel
 from models.gimbal import AxisPlant, MotorParams
+
+if TYPE_CHECKING:
+    from models.gyro import ARNoise
 
 __all__ = [
     "NoneParams",
@@ -35,6 +38,7 @@ __all__ = [
     "ColoredPlantParams",
     "KalmanColoredParams",
     "check_model_rate",
+    "kalman_ar2_params_from_ar",
 ]
 
 ThresholdName = Literal["seed", "universal", "bayes", "level"]
@@ -160,6 +164,14 @@ class KalmanAR2Params(StrictModel):
         """``model_sample_hz``, if given, is the loop rate."""
         check_model_rate("kalman-ar2", self.model_sample_hz, sample_hz, " (refit it at the loop rate)")
 
+    @classmethod
+    def params_from_gyro(cls, gyro: Any, sample_hz: float) -> KalmanAR2Params:
+        """Parameters from a resolved gyro whose noise is an AR(2) description (§3-4), for
+        ``from_gyro: true`` (:func:`kalman_ar2_params_from_ar`); ``ValueError`` if it is not."""
+        if getattr(gyro.noise, "model", None) != "ar":
+            raise ValueError("from_gyro needs the gyro noise described by an AR model (gyro.noise.model: ar)")
+        return kalman_ar2_params_from_ar(gyro.noise, sample_hz)
+
 
 class ColoredPlantParams(StrictModel):
     """The linear plant of one axis, as :func:`models.plant_linear.plant_ss` takes it (SI)."""
@@ -279,3 +291,33 @@ class KalmanColoredParams(StrictModel):
     def check_rate(self, sample_hz: float) -> None:
         """``model_sample_hz``, if given, is the loop rate."""
         check_model_rate("kalman-colored", self.model_sample_hz, sample_hz, "")
+
+
+def kalman_ar2_params_from_ar(ar: ARNoise, sample_hz: float, *, steady_state: bool = True) -> KalmanAR2Params:
+    """``kalman-ar2`` parameters from a scenario's AR gyro noise (``gyro.noise``, model ``ar``).
+
+    ``coefficients`` and ``driving_std_dps`` give ``Phi`` and ``Q`` (eq. 15-16),
+    ``white_floor_std_dps`` gives ``R`` (the measurement noise of §3-4).
+
+    Raises
+    ------
+    ValueError
+        If the AR model is not AR(2), has no white floor (``R = 0``), or is defined at a rate
+        other than ``sample_hz`` (the loop rate).
+    """
+    if len(ar.coefficients) != 2:
+        raise ValueError(f"kalman-ar2 needs an AR(2) model, the gyro's is AR({len(ar.coefficients)})")
+    if not math.isclose(ar.sample_hz, sample_hz, rel_tol=1e-12):
+        raise ValueError(
+            f"kalman-ar2: the gyro's AR model is defined at {ar.sample_hz:g} Hz, the loop runs at {sample_hz:g} Hz; "
+            "an AR model only holds at the rate it was identified at"
+        )
+    if ar.white_floor_std_dps <= 0 or ar.driving_std_dps <= 0:
+        raise ValueError("kalman-ar2 needs driving_std_dps > 0 and white_floor_std_dps > 0 (Q and R)")
+    return KalmanAR2Params(
+        coefficients=list(ar.coefficients),
+        process_std_dps=ar.driving_std_dps,
+        measurement_std_dps=ar.white_floor_std_dps,
+        steady_state=steady_state,
+        model_sample_hz=ar.sample_hz,
+    )

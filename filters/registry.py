@@ -180,15 +180,18 @@ def _params(params_cls: type, given: dict, sample_hz: float, derived: bool = Fal
     return params
 
 
-def check_denoiser_params(cfg: DenoiserConfig, sample_hz: float) -> None:
+def check_denoiser_params(cfg: DenoiserConfig, sample_hz: float, gyro: Any = None) -> None:
     """Refuse the configured denoiser's name (unknown, or an offline built-in) or its
     parameters as :func:`make_denoiser` would (in the loop),
     before its class (and its libraries: python-control, scipy, numba, PyWavelets) is
     imported: a built-in's ``Params`` is in :mod:`filters.params`
     (:meth:`filters.plugins.Registry.params_class`); a plug-in is loaded.
 
-    Parameters given beside ``from_gyro`` / ``from_plant`` are checked on their own (the
-    derived ones complete them when the denoiser is built)."""
+    ``from_gyro`` with a ``Params`` that derives itself (``params_from_gyro(gyro,
+    sample_hz)``, ``kalman-ar2``'s) and ``gyro`` (the resolved ``models.gyro.GyroConfig``)
+    given: the derived parameters are checked with the given ones, as they will be built.
+    Otherwise parameters given beside ``from_gyro`` / ``from_plant`` are checked on their own
+    (the derived ones complete them when the denoiser is built)."""
     if cfg.name not in REGISTRY:
         raise DenoiserSpecError("denoiser.name", REGISTRY.unknown_message(cfg.name))
     if cfg.name in OFFLINE_BUILTINS and REGISTRY.origin(cfg.name) == "built-in":
@@ -198,5 +201,12 @@ def check_denoiser_params(cfg: DenoiserConfig, sample_hz: float) -> None:
     except PluginError as exc:
         raise DenoiserSpecError("denoiser.name", str(exc)) from None
     given = dict(cfg.params)
-    derived = bool(given.pop("from_gyro", False)) | bool(given.pop("from_plant", False))
-    _params(params_cls, given, sample_hz, derived)
+    from_gyro, from_plant = bool(given.pop("from_gyro", False)), bool(given.pop("from_plant", False))
+    derive = getattr(params_cls, "params_from_gyro", None)
+    if from_gyro and not from_plant and gyro is not None and callable(derive):
+        try:
+            given = {**derive(gyro, sample_hz).model_dump(), **given}
+        except ValueError as exc:
+            raise DenoiserSpecError("denoiser.params.from_gyro", str(exc)) from None
+        from_gyro = False
+    _params(params_cls, given, sample_hz, from_gyro or from_plant)

@@ -58,14 +58,17 @@ def excerpt(value: Any, limit: int = EXCERPT_CHARS) -> str:
 
 
 def number(x: Any) -> str:
-    """A number for a message, as plain text: the shortest that reads back as the same value
-    (``repr`` of the Python float or int: ``0.497``, ``1e-300``, ``inf``), never numpy's
-    ``np.float64(0.497)``; anything else as :func:`excerpt`."""
+    """A number for a message, as plain text that reads back as the same value: ``%g`` when
+    it does (``0.497``, ``0``, ``1e-300``, ``inf``), else the shortest exact form (``repr``:
+    ``1000.0001``), never numpy's ``np.float64(0.497)``; anything else as :func:`excerpt`."""
     if isinstance(x, np.generic):
         x = x.item()
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         return excerpt(x)
-    return repr(x)
+    if isinstance(x, int):
+        return str(x) if abs(x) < 10**15 else f"{float(x):.6g}"
+    short = f"{x:g}"
+    return short if x != x or float(short) == x else repr(x)
 
 
 class ScenarioError(Exception):

@@ -118,14 +118,21 @@ def not_regular(path: str | Path, what: str) -> str | None:
                 os.lstat(path)
             except OSError:
                 return f"no such {what} file"
-            return f"is a symbolic link to nothing, not a {what} file"
+            return f"is a symbolic link to nothing, not {_a(what)} {what} file"
         if exc.errno == errno.ELOOP:
-            return f"is a loop of symbolic links, not a {what} file"
-        return f"cannot be looked at ({exc.strerror or exc}), so it cannot be read as a {what} file"
+            return f"is a loop of symbolic links, not {_a(what)} {what} file"
+        return f"cannot be looked at ({exc.strerror or exc}), so it cannot be read as {_a(what)} {what} file"
     if stat.S_ISREG(st.st_mode):
         return None
     kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
-    return f"is {kind}, not a {what} file"
+    return f"is {kind}, not {_a(what)} {what} file"
+
+
+def _a(word: str) -> str:
+    """The article before ``word``: ``an`` before a vowel, or an acronym read from a letter
+    whose name starts with one (``an MJCF``, ``a CSV``)."""
+    acronym = word[:2].isupper()
+    return "an" if word[:1] in ("AEFHILMNORSX" if acronym else "aeiouAEIOU") else "a"
 
 
 def check_regular(path: str | Path, key: str, max_bytes: int, what: str, why: str = "") -> int:

@@ -55,6 +55,7 @@ __all__ = [
     "resolve",
     "check_spec",
     "check_light",
+    "check_plugins",
     "ensure_winding",
     "pin_gains",
     "resolve_pinned",
@@ -312,7 +313,7 @@ def _light(
     gyro = resolve_gyro(scn.gyro, file)
     check_latency(scn, gyro.latency_s, file)
     motors, peaks = _motor_params(scn, file)
-    _check_plugins(scn, file)
+    check_plugins(scn, file, gyro)
     check_profile_csv(scn, file)
     xml = read_model_file(scn, file) if scn.gimbal.model_file else None
     amp = scn.motor.amplifier
@@ -412,7 +413,7 @@ def _block_params(params_cls: type, name: str, params: dict | None, scn: Scenari
     return bparams
 
 
-def _check_plugins(scn: Scenario, file: Path | None) -> None:
+def check_plugins(scn: Scenario, file: Path | None, gyro: GyroConfig | None = None) -> None:
     """Refuse an unknown ``denoiser.name`` or ``blocks.<name>``, or parameters of theirs
     that their schema refuses, before anything is imported for them: the registries know
     the built-ins' names and ``Params`` without importing the classes
@@ -423,7 +424,7 @@ def _check_plugins(scn: Scenario, file: Path | None) -> None:
     from filters.registry import DenoiserSpecError, check_denoiser_params
 
     try:
-        check_denoiser_params(scn.denoiser, scn.control_hz)
+        check_denoiser_params(scn.denoiser, scn.control_hz, gyro)
     except DenoiserSpecError as exc:
         raise ScenarioError(file, exc.key, str(exc)) from None
     for name, params in (scn.blocks or {}).items():

@@ -128,7 +128,14 @@ def check_address(address: str, file: Path | None) -> None:
     import socket
     import time
 
-    hp = _host_port(address)
+    if address == "auto":
+        address = _auto_address(file)
+        if address is None:  # not found without Ray here: ray.init looks
+            return
+    try:
+        hp = _host_port(address)
+    except ValueError:  # (an RAY_ADDRESS or a file's address that is not HOST:PORT: Ray's to judge)
+        return
     if hp is None:
         return
     deadline = time.monotonic() + CONNECT_TIMEOUT_S
@@ -149,6 +156,51 @@ def check_address(address: str, file: Path | None) -> None:
         raise ScenarioError(file, "--address", f"no Ray cluster answers at {address} ({why})") from None
     if len(head) < 9 or head[3] != 4:
         raise ScenarioError(file, "--address", f"no Ray cluster answers at {address} (the port answers, not as Ray)")
+
+
+def _auto_address(file: Path | None) -> str | None:
+    """The address ``--address auto`` resolves to, found as Ray finds it but without Ray
+    (``ray._private.services.get_ray_address_from_environment``): ``RAY_ADDRESS``, else the
+    ``ray_current_cluster`` file of the last ``ray start`` (in ``$RAY_TMPDIR``, ``$TMPDIR``
+    or ``/tmp``, then ``ray/``), else a running Ray process's ``--gcs-address=``.  None when it
+    cannot be told here (not Linux: no ``/proc``).
+
+    Raises
+    ------
+    ScenarioError
+        Against ``--address``: none of them is there (Ray would say so only after its
+        import, seconds).
+    """
+    import sys
+
+    env = os.environ.get("RAY_ADDRESS", "")
+    if env and env != "auto":
+        return env
+    if not sys.platform.startswith("linux") or not os.path.isdir("/proc"):
+        return None
+    tmp = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"
+    try:
+        boot = Path(tmp, "ray", "ray_current_cluster").read_text().strip()
+    except (OSError, UnicodeDecodeError):
+        boot = ""
+    if boot:
+        return boot
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            raw = (proc / "cmdline").read_bytes()
+        except OSError:
+            continue
+        for arg in raw.replace(b"\0", b" ").decode(errors="replace").split(" "):
+            if arg.startswith("--gcs-address=") and arg.split("=", 1)[1] not in ("", "None"):
+                return arg.split("=", 1)[1]
+    raise ScenarioError(
+        file,
+        "--address",
+        f"auto finds no running Ray cluster on this machine (RAY_ADDRESS is not set, no {tmp}/ray/"
+        "ray_current_cluster from a ray start, no Ray process); start one (ray start --head) or give its HOST:PORT",
+    )
 
 
 def _connect(address: str, file: Path | None) -> None:

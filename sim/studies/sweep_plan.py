@@ -230,24 +230,45 @@ def _duplicate(path: Path, keys: list[str], a: Point, b: Point) -> ScenarioError
 
 
 def _check_point(scn: Any, file: Path, memo: dict) -> None:
-    """What refuses a point without a linear model: the design's cheap checks
-    (:func:`sim.core.resolve.check_spec`) and its denoiser built (unknown name, bad
-    parameters; one that takes its model from the gyro or the plant is built when resolved).
-    Its parameters are checked against their schema first, without the denoiser's class
-    (:func:`filters.registry.check_denoiser_params`): a refused one imports no scipy."""
-    from filters.registry import DenoiserSpecError, check_denoiser_params, make_denoiser
+    """What refuses a point without a linear model or the denoisers' libraries: the
+    design's cheap checks (:func:`sim.core.resolve.check_spec`), the denoiser's and the
+    optional blocks' names and parameters against their schemas
+    (:func:`sim.core.resolve.check_plugins`: a refused one imports no scipy).  Each distinct
+    section is checked once (``memo``)."""
     from models.gyro import resolve_gyro
-    from sim.core.resolve import check_spec
+    from sim.core.resolve import check_plugins, check_spec
 
-    check_spec(scn, memoized(memo, "gyro-merged", scn.gyro, lambda: resolve_gyro(scn.gyro, file)), file)
+    gyro = memoized(memo, "gyro-merged", scn.gyro, lambda: resolve_gyro(scn.gyro, file))
+    check_spec(scn, gyro, file)
+
+    def light() -> str:
+        try:
+            check_plugins(scn, file, gyro)
+        except ScenarioError as exc:
+            return f"{exc.key}\0{exc.message}"
+        return ""
+
+    # the check depends on the denoiser, the blocks, the rate and (from_gyro) the gyro
+    tag = f"light@{scn.control_hz!r}@{id(scn.blocks)}@{id(gyro)}"
+    if err := memoized(memo, tag, scn.denoiser, light):
+        key, msg = err.split("\0", 1)
+        raise ScenarioError(file, key, msg)
+
+
+def _build_denoiser(scn: Any, file: Path, memo: dict) -> None:
+    """The point's denoiser built (what its constructor refuses: a wavelet that is not
+    orthogonal, a model that is not detectable); one that takes its model from the gyro or
+    the plant is built when resolved.  Run once every point has passed
+    :func:`_check_point`, so a point refused by those imports nothing heavy first."""
+    from filters.registry import DenoiserSpecError, make_denoiser
+
     den = scn.denoiser
-    derived = any(den.params.get(k) for k in ("from_gyro", "from_plant"))
+    if any(den.params.get(k) for k in ("from_gyro", "from_plant")):
+        return
 
     def build() -> str:
         try:
-            check_denoiser_params(den, scn.control_hz)
-            if not derived:
-                make_denoiser(den, scn.control_hz)
+            make_denoiser(den, scn.control_hz)
         except DenoiserSpecError as exc:
             return f"{exc.key}\0{exc}"
         return ""
@@ -284,6 +305,7 @@ def plan(
     digests: dict = {}
     memo: dict = {}
     by_index: dict[int, Point] = {}
+    checked: list[Point] = []
     seen: dict[str, Point] = {}
     items = [[f"{key}={dump_value(v)}" for v in cfg.grid[key]] for key in keys]
     den_sets = [point_sets(cfg, spec, ()) for spec in cfg.denoisers]
@@ -304,6 +326,12 @@ def plan(
             first, second = sorted((other, pt), key=lambda p: p.index)
             raise _duplicate(path, keys, first, second)
         by_index[index] = pt
+        checked.append(pt)
         if progress is not None:
             progress(k + 1, n)
+    for pt in checked:  # (in the order checked) the denoisers built, once all passed the light checks
+        try:
+            _build_denoiser(pt.scenario, scenario, memo)
+        except ScenarioError as exc:
+            raise sweep_error(exc, path, scenario, cfg, pt) from None
     return cfg, scenario, [by_index[i] for i in range(n)]

@@ -80,6 +80,7 @@ def test_what_exists_but_is_not_a_regular_file_is_named_as_what_it_is(tmp_path) 
     (tmp_path / "link.csv").symlink_to(tmp_path / "ok.csv")
     try:
         assert not_regular(os.devnull, "configs") == "is a character device, not a configs file"
+        assert not_regular(os.devnull, "MJCF model") == "is a character device, not an MJCF model file"
         assert not_regular(fifo, "configs") == "is a FIFO (a named pipe), not a configs file"
         assert not_regular(sock_path, "configs") == "is a socket, not a configs file"
         assert not_regular(tmp_path / "dangling", "x") == "is a symbolic link to nothing, not a x file"

@@ -82,7 +82,7 @@ def test_the_model_file_is_bounded_text_that_compiles(tmp_path) -> None:
     with open(big, "wb") as fh:  # 3 GB took 48 s to fail inside MuJoCo; sparse here
         fh.truncate(3 * 10**9)
     _refused([_model(big)], r"2\.794 GiB; at most 1 MiB of MJCF model text")
-    _refused([_model(tmp_path)], r"is a folder, not a MJCF model file")
+    _refused([_model(tmp_path)], r"is a folder, not an MJCF model file")
     e = _refused([_model("no_such.xml")], r"no such MJCF file")
     assert e.file == str(MINIMAL)  # the scenario names the missing file
 
