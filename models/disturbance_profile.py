@@ -18,8 +18,7 @@ import numpy as np
 
 from models.base.errors import ScenarioError, number
 from models.base.schema import MAX_MAGNITUDE
-from models.base.textfile import read_text
-from models.base.yamlio import is_file
+from models.base.textfile import not_regular, read_text
 from models.disturbance import RateProfile
 
 __all__ = ["ProfileRates", "profile_rates", "check_profile", "MAX_PROFILE_BYTES"]
@@ -34,14 +33,6 @@ _DEG = math.pi / 180.0
 MAX_PROFILE_BYTES = 32 * 2**20
 
 
-def _exists(path: Path) -> bool:
-    """Whether something is at ``path`` (false for a name the system refuses)."""
-    try:
-        return path.exists()
-    except (OSError, ValueError):
-        return False
-
-
 def _read_profile(
     prof: RateProfile,
     scenario_dir: Path,
@@ -52,7 +43,7 @@ def _read_profile(
     path = Path(prof.file)
     if not path.is_absolute():
         path = Path(scenario_dir) / path
-    if not is_file(path) and not _exists(path):  # (what exists is named by the read: a folder, a pipe)
+    if (why := not_regular(path, "profile CSV")) is not None and why.startswith("no such"):  # (else the read names it)
         raise ScenarioError(
             scenario_file if scenario_file is not None else path,
             f"{key}.file",

@@ -26,15 +26,13 @@ the read, a device could answer forever).
 
 from __future__ import annotations
 
-import errno
 import os
 import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from models.base.errors import ScenarioError
-from models.base.textfile import check_regular, read_text, size_text
-from models.base.yamlio import is_file
+from models.base.textfile import check_regular, not_regular, read_text, size_text
 from models.disturbance_profile import MAX_PROFILE_BYTES
 from models.gimbal import BASE_JOINTS, SENSOR_LAYOUT
 
@@ -97,19 +95,6 @@ def check_loaded_file(key: str, path: Path) -> None:
     check_regular(path, key, cap, what, why)
 
 
-def _exists(path: Path) -> bool:
-    """Whether something is at ``path`` (false for a name the system refuses: too long, a
-    NUL byte, a loop of links; true for what exists but cannot be looked at, which the read
-    then names)."""
-    try:
-        os.stat(path)
-    except (FileNotFoundError, NotADirectoryError, ValueError):
-        return False
-    except OSError as exc:
-        return exc.errno not in (errno.ELOOP, errno.ENAMETOOLONG)
-    return True
-
-
 def _scenario_dir(file: Path | None) -> Path:
     return file.parent if file is not None else Path.cwd()
 
@@ -138,8 +123,8 @@ def check_profile_csv(scn: Scenario, file: Path | None) -> None:
 def read_model_file(scn: Scenario, file: Path | None) -> str:
     """The MJCF text of ``gimbal.model_file`` (relative to the scenario's folder), read and
     checked (module docstring; the compile is :func:`compile_model`)."""
-    mpath = Path(os.path.realpath(_scenario_dir(file) / str(scn.gimbal.model_file)))  # (a loop of links: no such file)
-    if not is_file(mpath) and not _exists(mpath):  # (what exists is named by the read: a folder, a pipe)
+    mpath = Path(os.path.realpath(_scenario_dir(file) / str(scn.gimbal.model_file)))
+    if (why := not_regular(mpath, "MJCF model")) is not None and why.startswith("no such"):  # (else the read names it)
         raise ScenarioError(file, _KEY, f"no such MJCF file: {mpath}")
     xml = read_text(mpath, _KEY, MAX_MODEL_BYTES, "MJCF model", _MODEL_WHY)
     text = _COMMENT.sub("", xml)
@@ -172,9 +157,7 @@ def compile_model(xml: str, scn: Scenario, file: Path | None) -> mujoco.MjModel:
 
     where = file
     if scn.gimbal.model_file:
-        where = Path(
-            os.path.realpath(_scenario_dir(file) / str(scn.gimbal.model_file))
-        )  # (a loop of links: no such file)
+        where = Path(os.path.realpath(_scenario_dir(file) / str(scn.gimbal.model_file)))
     try:
         model = mujoco.MjModel.from_xml_string(xml)
     except (ValueError, RuntimeError, MemoryError) as exc:

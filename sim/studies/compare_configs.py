@@ -106,7 +106,7 @@ def check_configs_light(
     schema or :func:`sim.core.resolve.check_light` refuses (its denoiser's parameters, its
     files, ...), before the simulation's libraries are imported: a refusal in well under a
     second.  The error names the configuration: in ``configs_file``, or with ``--denoisers``
-    (``configs_file`` None) the spec, for a denoiser key."""
+    (``configs_file`` None) the option and the spec, for a denoiser key."""
     from sim.core.resolve import check_light
     from sim.core.scenario import load_scenario
 
@@ -116,6 +116,8 @@ def check_configs_light(
         except ScenarioError as exc:
             if configs_file is not None:
                 raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
+            if exc.key == "denoiser.name":  # as sim.studies.compare.check_denoisers says it
+                raise ScenarioError(path, "--denoisers", exc.message) from None
             if exc.key.startswith("denoiser"):
-                raise ScenarioError(exc.file, f"--denoisers {name}: {exc.key}", exc.message) from None
+                raise ScenarioError(path, "--denoisers", f"'{name}': {exc.key}: {exc.message}") from None
             raise
