@@ -85,6 +85,7 @@ def _files(tmp: Path) -> dict[str, Path]:
         "latin1": tmp / "latin1.xml",
         "configs": tmp / "configs.yaml",
         "sweep_den": tmp / "sweep_den.yaml",
+        "sweep_blocks": tmp / "sweep_blocks.yaml",
     }
     f["yaml"].write_text(text + "gyro: [\n")
     f["schema"].write_text(text.replace("duration_s: 2.5", 'duration_s: "2.5"'))
@@ -97,6 +98,9 @@ def _files(tmp: Path) -> dict[str, Path]:
     f["latin1"].write_bytes("<mujoco model='caf\u00e9'/>\n".encode("latin-1"))
     f["configs"].write_text("a: []\nb: [denoiser.name=lowpass, denoiser.params.cutoff_hz=3000]\n")
     f["sweep_den"].write_text(f"scenario: {MINIMAL}\nname: s\ngrid: {{seed: [1, 2]}}\ndenoisers: [lowpass:bogus=1]\n")
+    f["sweep_blocks"].write_text(
+        f"scenario: {MINIMAL}\nname: s\ngrid: {{seed: [1, 2]}}\nset: ['blocks={{prefilter: {{cutoff_hz: 900}}}}']\n"
+    )
     return f
 
 
@@ -151,6 +155,8 @@ def _cases(f: dict[str, Path]) -> list[list[str]]:
         ["compare", m, "--denoisers", "none,wavelet"],
         ["compare", m, "--configs", str(f["configs"])],
         ["sweep", str(f["sweep_den"])],
+        ["sweep", str(f["sweep_blocks"])],
+        ["validate", m, "--set", "denoiser={name: kalman-ar2, params: {from_gyro: true}}"],  # an IEEE gyro
         ["denoise", "--denoisers", "lowpass:bogus=1"],
         ["bench", "--scenario", m, "--batch-scenario", m, "--batch-denoisers", "none,lowpass:cutoff_hz=900"],
         # a Ray address where nothing answers: probed before Ray is imported
