@@ -56,6 +56,7 @@ __all__ = [
     "check_spec",
     "check_light",
     "check_plugins",
+    "files_signature",
     "ensure_winding",
     "pin_gains",
     "resolve_pinned",
@@ -291,20 +292,39 @@ def resolve(scn: Scenario, file: str | Path | None = None, *, design: bool = Tru
     return out
 
 
-def check_light(scn: Scenario, file: str | Path | None = None, *, design: bool = True) -> None:
+def check_light(scn: Scenario, file: str | Path | None = None, *, design: bool = True, files: bool = True) -> None:
     """Refuse what :func:`resolve` refuses before it imports the simulation's libraries
     (MuJoCo, numba, python-control, scipy: seconds), in well under a second: the gyro and
     motor presets, the gyro latency's cap, the denoiser's and the optional blocks' names and
     parameters, the files the scenario loads (profile CSV, ``gimbal.model_file``'s text),
     the current limit of a current amplifier, and with ``design`` a ``closed_loop`` spec's
     frequency (:func:`check_spec`).  A command that resolves several scenarios (``compare``)
-    runs it on every one first."""
+    runs it on every one first (``files=False``: without reading the loaded files again, for a
+    scenario whose files were checked as they are used here: :func:`files_signature`)."""
     file = Path(file) if file is not None else None
-    _light(scn, file, design and scn.controller.closed_loop is not None)
+    _light(scn, file, design and scn.controller.closed_loop is not None, files)
+
+
+def files_signature(scn: Scenario) -> str:
+    """What the checks of the scenario's loaded files depend on (the profile CSV and its
+    use, the model file): two scenarios with one signature need them checked once."""
+    import json
+
+    prof = scn.disturbance.base_rate.profile_csv
+    return json.dumps(
+        [
+            None if prof is None else prof.model_dump(mode="json"),
+            scn.gimbal.model_file,
+            scn.n_ticks,
+            scn.control_hz,
+            scn.metrics.divergence_rate_dps,
+        ],
+        default=str,
+    )
 
 
 def _light(
-    scn: Scenario, file: Path | None, design: bool
+    scn: Scenario, file: Path | None, design: bool, files: bool = True
 ) -> tuple[GyroConfig, dict[str, MotorParams], dict[str, float], str | None]:
     """:func:`check_light`; the gyro, motors, their peak currents and the model file's text
     (None: the gimbal is generated) for :func:`resolve`."""
@@ -314,10 +334,15 @@ def _light(
     check_latency(scn, gyro.latency_s, file)
     motors, peaks = _motor_params(scn, file)
     check_plugins(scn, file, gyro)
-    check_profile_csv(scn, file)
-    xml = read_model_file(scn, file) if scn.gimbal.model_file else None
+    if files:
+        check_profile_csv(scn, file)
+    xml = read_model_file(scn, file) if scn.gimbal.model_file and files else None
     amp = scn.motor.amplifier
-    if xml is None and amp.mode == "current" and not math.isfinite(amp.current_limit_a or min(peaks.values())):
+    if (
+        not scn.gimbal.model_file
+        and amp.mode == "current"
+        and not math.isfinite(amp.current_limit_a or min(peaks.values()))
+    ):
         raise ScenarioError(
             file, "motor.amplifier.current_limit_a", "required for a current amplifier (no motor peak current known)"
         )

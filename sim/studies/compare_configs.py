@@ -107,12 +107,16 @@ def check_configs_light(
     files, ...), before the simulation's libraries are imported: a refusal in well under a
     second.  The error names the configuration: in ``configs_file``, or with ``--denoisers``
     (``configs_file`` None) the option and the spec, for a denoiser key."""
-    from sim.core.resolve import check_light
+    from sim.core.resolve import check_light, files_signature
     from sim.core.scenario import load_scenario
 
+    seen: set[str] = set()  # the loaded files checked once for each way they are used
     for name, over in configs.items():
         try:
-            check_light(load_scenario(path, [*sets, *over]), path)
+            scn = load_scenario(path, [*sets, *over])
+            sig = files_signature(scn)
+            check_light(scn, path, files=sig not in seen)
+            seen.add(sig)
         except ScenarioError as exc:
             if configs_file is not None:
                 raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
