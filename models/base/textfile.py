@@ -121,6 +121,8 @@ def not_regular(path: str | Path, what: str) -> str | None:
             return f"is a symbolic link to nothing, not {_a(what)} {what} file"
         if exc.errno == errno.ELOOP:
             return f"is a loop of symbolic links, not {_a(what)} {what} file"
+        if exc.errno == errno.ENAMETOOLONG:
+            return f"no such {what} file (the name is too long)"
         return f"cannot be looked at ({exc.strerror or exc}), so it cannot be read as {_a(what)} {what} file"
     if stat.S_ISREG(st.st_mode):
         return None

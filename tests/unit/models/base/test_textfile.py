@@ -86,6 +86,7 @@ def test_what_exists_but_is_not_a_regular_file_is_named_as_what_it_is(tmp_path) 
         assert not_regular(tmp_path / "dangling", "x") == "is a symbolic link to nothing, not a x file"
         assert not_regular(tmp_path / "loop_a", "x") == "is a loop of symbolic links, not a x file"
         assert not_regular(tmp_path / "nope", "x") == "no such x file"
+        assert not_regular(tmp_path / ("s" * 300), "x") == "no such x file (the name is too long)"
         assert not_regular(tmp_path / "ok.csv", "x") is None and not_regular(tmp_path / "link.csv", "x") is None
         _refused(fifo, "is a FIFO")
     finally:

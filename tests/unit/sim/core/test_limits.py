@@ -116,7 +116,7 @@ def test_progress_is_silent_for_short_runs_and_plain_off_a_terminal() -> None:
     lines = buf.getvalue().splitlines()
     assert len(lines) == 1
     assert lines[0].startswith("losim run: 25% (0.25 of 1 s simulated), ")
-    assert lines[0].endswith(" left")
+    assert lines[0].endswith(", time left not yet known")  # (no pace known at once: never "about 0 s left")
 
 
 def test_recording_that_cannot_fit_on_disk_is_refused(tmp_path) -> None:

@@ -71,5 +71,5 @@ def test_a_pipe_is_refused_before_it_is_opened(tmp_path: Path) -> None:
     import os
 
     os.mkfifo(tmp_path / "p")
-    with pytest.raises(ScenarioError, match="not a regular file"):
+    with pytest.raises(ScenarioError, match="is a FIFO"):
         check_records_memory([tmp_path / "p"])
