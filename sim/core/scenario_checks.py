@@ -130,8 +130,11 @@ def _check_durations(scn: Scenario, gyro: GyroConfig) -> None:
             "one held value would cover the whole run, a constant bias rather than white noise (for a bias, "
             "use gyro.bias_dps); a hold must be shorter than duration_s",
         )
+    from sim.core.limits import MAX_LATENCY_TICKS
+
     lat = gyro.latency_s
-    if lat >= dur:
+    # (a latency beyond its own cap in ticks is refused by that cap, the more basic limit)
+    if lat >= dur and lat * float(scn.control_hz) <= MAX_LATENCY_TICKS + 1e-9:
         _refuse(
             "gyro.latency_s",
             f"{_s(lat)} s{_preset(scn, 'latency_s')} is not shorter than the run (duration_s {_s(dur)} s): the "
