@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from models.base.errors import ScenarioError
+from models.base.errors import ScenarioError, number
 from models.base.schema import MAX_MAGNITUDE
-from models.base.textfile import read_text
-from models.base.yamlio import is_file
+from models.base.textfile import not_regular, read_text
 from models.disturbance import RateProfile
 
 __all__ = ["ProfileRates", "profile_rates", "check_profile", "MAX_PROFILE_BYTES"]
@@ -34,14 +33,6 @@ _DEG = math.pi / 180.0
 MAX_PROFILE_BYTES = 32 * 2**20
 
 
-def _exists(path: Path) -> bool:
-    """Whether something is at ``path`` (false for a name the system refuses)."""
-    try:
-        return path.exists()
-    except (OSError, ValueError):
-        return False
-
-
 def _read_profile(
     prof: RateProfile,
     scenario_dir: Path,
@@ -52,7 +43,7 @@ def _read_profile(
     path = Path(prof.file)
     if not path.is_absolute():
         path = Path(scenario_dir) / path
-    if not is_file(path) and not _exists(path):  # (what exists is named by the read: a folder, a pipe)
+    if (why := not_regular(path, "profile CSV")) is not None and why.startswith("no such"):  # (else the read names it)
         raise ScenarioError(
             scenario_file if scenario_file is not None else path,
             f"{key}.file",
@@ -89,7 +80,7 @@ def _read_profile(
             path,
             f"{key}.file",
             f"time column {prof.time_column!r} is not strictly increasing: line {rows.line(i + 1)} "
-            f"has {t[i]:g} s after {t[i - 1]:g} s on line {rows.line(i)}",
+            f"has {number(t[i])} s after {number(t[i - 1])} s on line {rows.line(i)}",
         )
     rates = {axis: values[:, c + 1] for c, axis in enumerate(prof.columns)}
     return path, t - t[0], rates

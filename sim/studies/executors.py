@@ -89,8 +89,10 @@ class LocalPool:
         self.ex.shutdown(wait=True, cancel_futures=True)
 
 
-#: Seconds a ``--address`` may take to accept a TCP connection, and then to let Ray connect.
-CONNECT_TIMEOUT_S = 5.0
+#: Seconds a ``--address`` may take to accept a TCP connection and answer the gRPC preface
+#: (in all: a refusal stays within the 5 s of docs/errors.md; a cluster answers in ms), and
+#: then to let Ray connect.
+CONNECT_TIMEOUT_S = 3.0
 RAY_INIT_TIMEOUT_S = 60.0
 #: The HTTP/2 client connection preface and an empty SETTINGS frame.
 _H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
@@ -124,10 +126,19 @@ def check_address(address: str, file: Path | None) -> None:
     """Refuse, within :data:`CONNECT_TIMEOUT_S`, an address where nothing accepts a connection
     (``ray.init`` would otherwise retry for minutes)."""
     import socket
+    import time
 
-    hp = _host_port(address)
+    if address == "auto":
+        address = _auto_address(file)
+        if address is None:  # not found without Ray here: ray.init looks
+            return
+    try:
+        hp = _host_port(address)
+    except ValueError:  # (an RAY_ADDRESS or a file's address that is not HOST:PORT: Ray's to judge)
+        return
     if hp is None:
         return
+    deadline = time.monotonic() + CONNECT_TIMEOUT_S
     try:
         with socket.create_connection(hp, timeout=CONNECT_TIMEOUT_S) as sock:
             # Ray's GCS and client servers are gRPC: HTTP/2, whose server answers the client
@@ -135,6 +146,7 @@ def check_address(address: str, file: Path | None) -> None:
             sock.sendall(_H2_PREFACE)
             head = b""
             while len(head) < 9:
+                sock.settimeout(max(0.01, deadline - time.monotonic()))  # the whole probe within the timeout
                 more = sock.recv(9 - len(head))
                 if not more:
                     break
@@ -144,6 +156,51 @@ def check_address(address: str, file: Path | None) -> None:
         raise ScenarioError(file, "--address", f"no Ray cluster answers at {address} ({why})") from None
     if len(head) < 9 or head[3] != 4:
         raise ScenarioError(file, "--address", f"no Ray cluster answers at {address} (the port answers, not as Ray)")
+
+
+def _auto_address(file: Path | None) -> str | None:
+    """The address ``--address auto`` resolves to, found as Ray finds it but without Ray
+    (``ray._private.services.get_ray_address_from_environment``): ``RAY_ADDRESS``, else the
+    ``ray_current_cluster`` file of the last ``ray start`` (in ``$RAY_TMPDIR``, ``$TMPDIR``
+    or ``/tmp``, then ``ray/``), else a running Ray process's ``--gcs-address=``.  None when it
+    cannot be told here (not Linux: no ``/proc``).
+
+    Raises
+    ------
+    ScenarioError
+        Against ``--address``: none of them is there (Ray would say so only after its
+        import, seconds).
+    """
+    import sys
+
+    env = os.environ.get("RAY_ADDRESS", "")
+    if env and env != "auto":
+        return env
+    if not sys.platform.startswith("linux") or not os.path.isdir("/proc"):
+        return None
+    tmp = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"
+    try:
+        boot = Path(tmp, "ray", "ray_current_cluster").read_text().strip()
+    except (OSError, UnicodeDecodeError):
+        boot = ""
+    if boot:
+        return boot
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            raw = (proc / "cmdline").read_bytes()
+        except OSError:
+            continue
+        for arg in raw.replace(b"\0", b" ").decode(errors="replace").split(" "):
+            if arg.startswith("--gcs-address=") and arg.split("=", 1)[1] not in ("", "None"):
+                return arg.split("=", 1)[1]
+    raise ScenarioError(
+        file,
+        "--address",
+        f"auto finds no running Ray cluster on this machine (RAY_ADDRESS is not set, no {tmp}/ray/"
+        "ray_current_cluster from a ray start, no Ray process); start one (ray start --head) or give its HOST:PORT",
+    )
 
 
 def _connect(address: str, file: Path | None) -> None:
