@@ -24,7 +24,7 @@ cache (``$XDG_CACHE_HOME/losim/winding``, else ``~/.cache/losim/winding``), name
 of the source, the mujoco version and the compiler; it is written to a temporary name and
 renamed, so processes building at once each end with a whole library.  It is loaded by
 :mod:`ctypes` and installed with ``mujoco.set_mjcb_act_dyn`` (a raw C function pointer:
-no Python and no GIL per call, safe from the threads of ``mujoco.batch``).  No C compiler:
+no Python and no GIL per call, safe from the threads of the MuJoCo batch, ``sim.core.cbatch``).  No C compiler:
 :class:`WindingBuildError`, which the scenario resolution reports as a one-line error
 (exit 2).  ``python -m models.winding`` builds it ahead (``make``'s install step does).
 """
@@ -135,15 +135,15 @@ def _compiler() -> list[str]:
 
 def library_path() -> Path:
     """The compiled callback, built into the user cache if it is not there yet."""
-    cc = _compiler()
     include = Path(mujoco.__file__).parent / "include"
     src = SOURCE.read_bytes()
-    key = hashlib.sha256(
-        b"\0".join([src, mujoco.__version__.encode(), " ".join(cc).encode(), platform.machine().encode()])
-    ).hexdigest()[:20]
+    # named by what the library is made from, not by the compiler that made it: a library
+    # built ahead (``make``) is found without a compiler on the PATH
+    key = hashlib.sha256(b"\0".join([src, mujoco.__version__.encode(), platform.machine().encode()])).hexdigest()[:20]
     out = _cache_dir() / f"winding_cb-{key}.so"
     if out.is_file():
         return out
+    cc = _compiler()
     for d in (out.parent, Path(tempfile.gettempdir()) / f"losim-winding-{os.getuid()}"):
         try:
             d.mkdir(parents=True, exist_ok=True)

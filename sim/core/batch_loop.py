@@ -254,7 +254,7 @@ class _InstabilityWatch:
     MuJoCo does not raise on a blow-up: it warns, and for a bad position, velocity or
     acceleration resets the simulation to the model's initial state (for a bad control it
     zeroes the controls) and goes on.  The batch's per-simulation warning counters
-    (``Batch.warning``, ``(nsim, mjNWARNING, 2)``: last info, count) are read once per
+    (``CBatch.warning``, ``(nsim, mjNWARNING, 2)``: last info, count) are read once per
     check of :data:`CHECK_TICKS` ticks, not per tick (the per-tick budget), so the run ends at
     the check's first tick, with the interval in its reason; the interval is narrowed, after
     a reset, by the simulation's clock, which restarted at zero at the last reset (a reset
@@ -293,7 +293,8 @@ class _InstabilityWatch:
         if counts.tobytes() == self._seen_bytes:  # nothing new: the check stays ~1 us
             return
         rose = np.nonzero((counts > self._seen).any(axis=1) & (status < 0))[0]
-        if rose.size == 0:
+        if rose.size == 0:  # only runs that had ended: remember the counts (the fast path above)
+            self._seen, self._seen_bytes = counts.copy(), counts.tobytes()
             return
         for i in (int(x) for x in rose):
             w = int(np.argmax(counts[i] > self._seen[i]))

@@ -25,8 +25,9 @@ batch at tick ``k``:
    the whole sensor row) is recorded; a run whose true rate exceeds the limit or whose
    feedback is not finite ends (status ``k``, zero motor commands);
 
-then the physics advances ``n_sub`` steps (``sim.core.runner``).  Without a Python block the
-generated ``run`` loops over a chunk of ticks itself, calling the tick and then MuJoCo's
+then the physics advances ``n_sub`` steps (``sim.core.batch_loop``).  Without a Python block
+the generated ``run`` loops over the ticks ``k0 .. k1 - 1`` itself (the 32 ticks of one check
+of MuJoCo's warnings, rows ``k - c0`` of the chunk's buffers), calling the tick and then MuJoCo's
 ``mjb_step`` through its C pointer (``sim.core.cbatch``): no Python between ticks.  It runs
 without the GIL, as ``mujoco.batch`` steps: MuJoCo's batch threads may call a Python
 warning handler (``sim.core.quiet``), which needs the GIL free.
@@ -407,7 +408,7 @@ _LOADED: dict[str, object] = {}
 
 
 def kernels(lay: Layout):
-    """The generated module of a layout (``tick``, or ``sense`` and ``actuate``)."""
+    """The generated module of a layout (``tick`` and ``run``, or ``sense`` and ``actuate``)."""
     src = generate(lay)
     h = hashlib.sha256(src.encode()).hexdigest()[:16]
     if h in _LOADED:

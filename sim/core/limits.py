@@ -57,7 +57,8 @@ __all__ = [
 ]
 
 #: Runs of one batch (``--seeds`` of run and compare, a sweep's ``seeds``, ``bench
-#: --batch-runs``): one batch is one MuJoCo ``Batch`` in one process.
+#: --batch-runs``): the seeds of a batch run in one process, in groups of at most
+#: ``sim.core.stream_plan.GROUP_MAX``, each group one MuJoCo batch.
 MAX_SEEDS = 10_000
 #: Ticks of a run (and of the gyro's start-up calibration), at most: 2^40 (35 years at 1 kHz).
 MAX_TICKS = 2**40
@@ -191,7 +192,7 @@ def estimate_run_bytes(built, n_runs: int, full_record: bool, keep: bool = False
     scn = built.scenario
     n = int(scn.n_ticks)
     fc = float(scn.control_hz)
-    group, chunk = plan(built, n_runs, full_record and keep)
+    group, chunk = plan(built, n_runs, full_record)  # the recorded group carries the sensor row
     d = scn.disturbance
     n_random = len(d.base_rate.random) + len(d.linear_vibration.random)
     # the records, and their synthesis: one spectrum (16 B) and its inverse (8 B) per sample

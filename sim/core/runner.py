@@ -293,7 +293,8 @@ def _simulate(built, seeds, full_record, denoiser, nthread, progress, keep, reco
     # refused up front (the memory with its estimate); a batch may be part of a larger one
     # (compare's tasks), so output.record_seed_index is sim.api.simulate's to check
     check_run(built, n, full_record, keep=keep)
-    g_size, c_size = plan(built, n, full_record and keep)
+    # the group holding the recorded run carries the whole sensor row (the _Feed below)
+    g_size, c_size = plan(built, n, full_record and (keep or record is not None))
     group, chunk = group or g_size, chunk or c_size
     if chunk < CHECK_TICKS or chunk % CHECK_TICKS or group < 1:
         raise ValueError(f"chunk: a positive multiple of {CHECK_TICKS} ticks, group >= 1; got {chunk}, {group}")

@@ -13,7 +13,7 @@ __all__ = ["CHECK_TICKS", "GROUP_MAX", "GROUP_BYTES", "CHUNK_BYTES", "CHUNK_MIN"
 
 #: Ticks between the checks of MuJoCo's warnings (their tick is known to within it).
 CHECK_TICKS = 32
-#: Seeds per group (one MuJoCo batch) at most: enough to amortise the per-tick Python work.
+#: Seeds per group (one MuJoCo batch) at most: enough to amortise the per-chunk Python work.
 GROUP_MAX = 64
 #: What a group's length-proportional arrays (random base-motion records) may take, bytes.
 GROUP_BYTES = 256 * 2**20

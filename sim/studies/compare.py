@@ -220,8 +220,8 @@ def run_configs(
     design_scn = named(ref, lambda: load_scenario(path, sets + design_from))
     pinned = {n for n, o in configs.items() if o != design_from and not designs_gains(o)}
     _refuse_duplicates(scns, design_scn, pinned, path, configs_file)
-    # every configuration's batch is held until the summary: refuse what cannot fit before any
-    # design (the design-free resolution has what the estimate needs), and again once resolved
+    # refuse what cannot fit before any design (the design-free resolution has what the
+    # estimate needs), and again once resolved
     check_run(named(ref, lambda: resolve(design_scn, path, design=False)), n_seeds * len(configs), full_record)
     base = named(ref, lambda: resolve(load_scenario(path, sets + design_from), path))
     seeds = [scn0.seed + i for i in range(n_seeds)]
