@@ -103,8 +103,8 @@ def _spec_problem(spec: str) -> str | None:
     except ValidationError as exc:
         errs = [e for e in exc.errors() if e.get("type") != "missing"]
         if errs:
-            loc = error_key(errs[0])
-            return f"'{spec}': {loc + ': ' if loc else ''}{error_message(errs[0])}"
+            key = ".".join(k for k in ("denoiser.params", error_key(errs[0])) if k)  # as the scenario says it
+            return f"'{spec}': {key}: {error_message(errs[0])}"
     except (TypeError, ValueError) as exc:  # a plug-in's Params that is not a pydantic model
         return f"'{spec}': {exc}"
     return None
