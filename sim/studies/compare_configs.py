@@ -106,7 +106,8 @@ def check_configs_light(
     schema or :func:`sim.core.resolve.check_light` refuses (its denoiser's parameters, its
     files, ...), before the simulation's libraries are imported: a refusal in well under a
     second.  The error names the configuration: in ``configs_file``, or with ``--denoisers``
-    (``configs_file`` None) the option and the spec, for a denoiser key."""
+    (``configs_file`` None) the option for an unknown denoiser; else the scenario's key, as
+    :func:`sim.studies.compare.run_configs` says it."""
     from sim.core.resolve import check_light, files_signature
     from sim.core.scenario import load_scenario
 
@@ -122,6 +123,4 @@ def check_configs_light(
                 raise ScenarioError(configs_file, f"{name}: {exc.key}" if exc.key else name, exc.message) from None
             if exc.key == "denoiser.name":  # as sim.studies.compare.check_denoisers says it
                 raise ScenarioError(path, "--denoisers", exc.message) from None
-            if exc.key.startswith("denoiser"):
-                raise ScenarioError(path, "--denoisers", f"'{name}': {exc.key}: {exc.message}") from None
-            raise
+            raise  # as the comparison itself says it (the scenario's key)
