@@ -21,7 +21,7 @@ clamped to ``ctrlrange`` (the supply); a current amplifier keeps the algebraic d
 The callback is compiled on first use with the system C compiler (``$CC``, else ``cc``,
 ``gcc`` or ``clang``) against the headers of the installed mujoco wheel, into the user
 cache (``$XDG_CACHE_HOME/losim/winding``, else ``~/.cache/losim/winding``), named by a hash
-of the source, the mujoco version and the compiler; it is written to a temporary name and
+of the source, the mujoco version and the machine; it is written to a temporary name and
 renamed, so processes building at once each end with a whole library.  It is loaded by
 :mod:`ctypes` and installed with ``mujoco.set_mjcb_act_dyn`` (a raw C function pointer:
 no Python and no GIL per call, safe from the threads of the MuJoCo batch, ``sim.core.cbatch``).  No C compiler:
