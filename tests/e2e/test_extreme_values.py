@@ -4,8 +4,9 @@ For every numeric leaf of every shipped scenario (its YAML walked after loading,
 included) and every numeric field a preset supplies (``gyro.<field>`` for each field of
 :class:`models.gyro.GyroConfig`, ``motor.azimuth.<field>`` for each of
 :class:`models.motor.MotorConfig`), the value is set to each of :data:`EXTREMES` and
-``losim validate`` must end 0 or 2 (one ``losim:`` line naming the key), never 3, within
-:data:`VALIDATE_S`.  The cases that validate are run (2.5 s, no recording) and must end 0,
+``losim validate`` must end 0 or 2 (one ``losim:`` line naming the key), never 3: a
+refusal within :data:`VALIDATE_S`, a pass within :data:`VALIDATE_OK_S`.  The cases that
+validate are run (2.5 s, no recording) and must end 0,
 1 (diverged, with its reason) or 2: :func:`tests.fuzz.contract.violations` judges them all.
 
 ``make test`` runs a fixed sample (:func:`sample`: every leaf with one of 1e308, 5e-324,
@@ -31,8 +32,12 @@ from tests.paths import ROOT
 pytestmark = pytest.mark.fuzz
 
 EXTREMES = ("1e308", "-1e308", "5e-324", "1e30", "1e-30", "0", "-1")
-#: Seconds a validate may take (a hang, not a slow machine), and a short run.
-VALIDATE_S, RUN_S = 5.0 * float(os.environ.get("LOSIM_FUZZ_TIME_SCALE", "1")), 60.0
+#: Seconds a refusal may take (the contract, docs/errors.md: one line within 5 s), a validate
+#: that passes (it designs the gains and evaluates the loop's report: python-control and a
+#: frequency grid, 4-5 s on a loaded 2-core machine; the bound catches a hang, not a slow
+#: machine), and a short run.
+_SCALE = float(os.environ.get("LOSIM_FUZZ_TIME_SCALE", "1"))
+VALIDATE_S, VALIDATE_OK_S, RUN_S = 5.0 * _SCALE, 20.0 * _SCALE, 60.0
 FULL = bool(int(os.environ.get("LOSIM_FUZZ_EXAMPLES", "0") or 0))
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
 SHORT = ["--set", "duration_s=2.5", "--set", "metrics.warmup_s=0.5", "--set", "output.recording=false"]
@@ -107,15 +112,18 @@ def test_the_sample_covers_every_leaf() -> None:
 
 
 def test_extreme_values_validate_or_are_refused_and_run(losim: Losim, tmp_path: Path) -> None:
-    """validate: 0 or 2 naming the key, never 3, within VALIDATE_S; a case that validates
+    """validate: 0 or 2 naming the key, never 3 (a refusal within VALIDATE_S, a pass within
+    VALIDATE_OK_S); a case that validates
     (every one under make fuzz, every 16th in make test) runs 2.5 s to 0, 1 or 2."""
     failures: list[str] = []
     validated = 0
     for n, (scenario, key, value) in enumerate(cases()):
         d = _case(tmp_path, n, scenario)
         inputs = frozenset({"scenario.yaml"})
-        o = losim.run(["validate", "scenario.yaml", "--set", f"{key}={value}"], d, VALIDATE_S * 4)
-        broken = violations(o, Expect("validate", d, None, inputs, VALIDATE_S, sandbox=tmp_path / "a"))
+        o = losim.run(["validate", "scenario.yaml", "--set", f"{key}={value}"], d, VALIDATE_OK_S * 2)
+        broken = violations(o, Expect("validate", d, None, inputs, VALIDATE_OK_S, sandbox=tmp_path / "a"))
+        if o.code == 2 and o.elapsed > VALIDATE_S:
+            broken.append(f"refused after {o.elapsed:.1f} s > {VALIDATE_S:g} s")
         if o.code == 2 and not broken and "scenario.yaml: " not in o.stderr:
             broken.append("the refusal names neither the file nor a key")
         if not broken and o.code == 0:
